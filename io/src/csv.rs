@@ -1,0 +1,66 @@
+//! CSV files with a header line, flushed after every row so that a run that
+//! stops loses nothing it has reported.
+
+use std::fs::File;
+use std::io::{BufWriter, Write};
+use std::path::{Path, PathBuf};
+
+pub struct CsvWriter {
+    path: PathBuf,
+    out: BufWriter<File>,
+    columns: usize,
+}
+
+#[derive(Debug, thiserror::Error)]
+pub enum CsvError {
+    #[error("{path}: {source}")]
+    Io { path: String, source: std::io::Error },
+    #[error("{path}: row has {got} values, header has {want}")]
+    Width { path: String, got: usize, want: usize },
+}
+
+impl CsvWriter {
+    /// Creates `path` (truncating) and writes the header.
+    pub fn create(path: &Path, header: &[&str]) -> Result<Self, CsvError> {
+        let io = |source| CsvError::Io { path: path.display().to_string(), source };
+        let f = File::create(path).map_err(io)?;
+        let mut w = CsvWriter { path: path.to_path_buf(), out: BufWriter::new(f), columns: header.len() };
+        writeln!(w.out, "{}", header.join(",")).map_err(io)?;
+        w.out.flush().map_err(io)?;
+        Ok(w)
+    }
+
+    /// Writes one row of numbers (shortest round-trip representation) and flushes.
+    pub fn row(&mut self, values: &[f64]) -> Result<(), CsvError> {
+        if values.len() != self.columns {
+            return Err(CsvError::Width {
+                path: self.path.display().to_string(),
+                got: values.len(),
+                want: self.columns,
+            });
+        }
+        let io = |source| CsvError::Io { path: self.path.display().to_string(), source };
+        let line: Vec<String> = values.iter().map(|v| format!("{v:e}")).collect();
+        writeln!(self.out, "{}", line.join(",")).map_err(io)?;
+        self.out.flush().map_err(io)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn writes_header_and_rows() {
+        let dir = std::env::temp_dir().join(format!("sphfsi-csv-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let p = dir.join("a.csv");
+        let mut w = CsvWriter::create(&p, &["t", "u"]).unwrap();
+        w.row(&[0.5, -1.25e-5]).unwrap();
+        assert!(w.row(&[1.0]).is_err());
+        let s = std::fs::read_to_string(&p).unwrap();
+        assert_eq!(s, "t,u\n5e-1,-1.25e-5\n");
+        let back: Vec<f64> = s.lines().nth(1).unwrap().split(',').map(|x| x.parse().unwrap()).collect();
+        assert_eq!(back, vec![0.5, -1.25e-5]);
+    }
+}

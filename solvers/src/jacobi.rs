@@ -1,0 +1,164 @@
+//! Explicit Jacobi iteration for the pressure Poisson equation, seed eq. 24
+//! as corrected in DESIGN.md:
+//!
+//! P_a ← (1 − ω) P_a + ω (Σ_b B_ab P_b + rhs_a) / Σ_b B_ab,
+//!
+//! with B_ab = −8 m_b/(ρ_a+ρ_b)² (x_ab·∇_a W_ab)/(r_ab² + η²) ≥ 0 and
+//! rhs_a = (ρ̃_a − ρ0)/(ρ0 Δt²). The residual of the current iterate,
+//! r_a = rhs_a − Σ_b B_ab (P_a − P_b) = D_a (Ĵ_a − P_a), comes free with the
+//! sweep (Ĵ_a the undamped Jacobi value, D_a the diagonal).
+
+use crate::{PressureProblem, PressureSolver, SolveError, SolveStats, reduce};
+use rayon::prelude::*;
+
+/// Settings of the Jacobi pressure step (case file `[pressure.jacobi]`).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct JacobiSettings {
+    /// Relaxation factor ω in (0, 1].
+    pub omega: f64,
+    /// Relative tolerance on ‖r‖₂ / ‖rhs‖₂.
+    pub tolerance: f64,
+    pub min_iterations: u32,
+    pub max_iterations: u32,
+    /// Start from the previous pressure (else from zero).
+    pub warm_start: bool,
+}
+
+impl Default for JacobiSettings {
+    fn default() -> Self {
+        JacobiSettings { omega: 0.5, tolerance: 1e-6, min_iterations: 1, max_iterations: 2000, warm_start: true }
+    }
+}
+
+pub struct Jacobi {
+    pub settings: JacobiSettings,
+    next: Vec<f64>,
+    res2: Vec<f64>,
+}
+
+impl Jacobi {
+    pub fn new(settings: JacobiSettings) -> Self {
+        Jacobi { settings, next: Vec::new(), res2: Vec::new() }
+    }
+}
+
+/// One Jacobi update of row `a`; returns (new value, squared residual of the old iterate).
+#[inline]
+fn jacobi_row(problem: &PressureProblem, b: &[f64], p: &[f64], a: usize, omega: f64) -> (f64, f64) {
+    if problem.dirichlet[a] {
+        return (0.0, 0.0);
+    }
+    let op = &problem.op;
+    let mut diag = 0.0;
+    let mut off = 0.0;
+    for k in op.row(a) {
+        let c = op.coeff[k];
+        diag += c;
+        off += c * p[op.indices[k] as usize];
+    }
+    if diag <= 0.0 {
+        // Isolated particle: no pressure coupling; keep P = 0.
+        return (0.0, 0.0);
+    }
+    let full = (off + b[a]) / diag;
+    let r = diag * (full - p[a]);
+    ((1.0 - omega) * p[a] + omega * full, r * r)
+}
+
+impl PressureSolver for Jacobi {
+    fn name(&self) -> &'static str {
+        "jacobi"
+    }
+
+    fn solve(&mut self, problem: &PressureProblem, p: &mut [f64]) -> Result<SolveStats, SolveError> {
+        problem.check()?;
+        let s = self.settings;
+        let n = problem.op.n();
+        if p.len() != n {
+            return Err(SolveError::Malformed(format!("p has length {}, expected {n}", p.len())));
+        }
+        if !s.warm_start {
+            p.fill(0.0);
+        }
+        let b = problem.consistent_rhs();
+        let b_sq: Vec<f64> = b.iter().map(|x| x * x).collect();
+        let b_norm = reduce::sum(&b_sq).sqrt();
+        self.next.resize(n, 0.0);
+        self.res2.resize(n, 0.0);
+        let mut stats = SolveStats::default();
+        let mut iter = 0u32;
+        loop {
+            let (next, res2) = (&mut self.next, &mut self.res2);
+            next.par_iter_mut().zip(res2.par_iter_mut()).enumerate().with_min_len(1024).for_each(|(a, (pn, r2))| {
+                let (v, r) = jacobi_row(problem, &b, p, a, s.omega);
+                *pn = v;
+                *r2 = r;
+            });
+            let r_norm = reduce::sum(res2).sqrt();
+            let rel = if b_norm > 0.0 { r_norm / b_norm } else { r_norm };
+            stats.relative_residual = rel;
+            if !rel.is_finite() {
+                let row = next.iter().position(|v| !v.is_finite()).unwrap_or(0);
+                return Err(SolveError::NonFinite { row, iterations: iter });
+            }
+            let done = iter >= s.min_iterations && (rel <= s.tolerance || r_norm == 0.0);
+            if done || iter >= s.max_iterations {
+                // The residual is that of `p`, the iterate before this sweep: keep `p`.
+                stats.converged = done;
+                break;
+            }
+            p.copy_from_slice(next);
+            iter += 1;
+        }
+        stats.iterations = iter;
+        if problem.is_singular() {
+            problem.remove_weighted_mean(p);
+        }
+        Ok(stats)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::{PoissonOperator, PressureProblem};
+
+    /// 1-D chain Laplacian with Dirichlet ends: converges to the exact solution.
+    #[test]
+    fn chain_with_dirichlet_ends() {
+        let n: usize = 20;
+        let mut offsets = vec![0u32];
+        let mut idx = Vec::new();
+        let mut c = Vec::new();
+        for a in 0..n {
+            for b in [a.wrapping_sub(1), a + 1] {
+                if b < n {
+                    idx.push(b as u32);
+                    c.push(1.0);
+                }
+            }
+            offsets.push(idx.len() as u32);
+        }
+        let mut dir = vec![false; n];
+        dir[0] = true;
+        dir[n - 1] = true;
+        // Exact P = a (n-1-a) solves −P'' = 2 on the interior.
+        let rhs = vec![2.0; n];
+        let w = vec![1.0; n];
+        let prob = PressureProblem {
+            op: PoissonOperator { offsets: &offsets, indices: &idx, coeff: &c },
+            rhs: &rhs,
+            dirichlet: &dir,
+            weight: &w,
+        };
+        let mut j =
+            Jacobi::new(JacobiSettings { omega: 1.0, tolerance: 1e-10, max_iterations: 100_000, ..Default::default() });
+        let mut p = vec![0.0; n];
+        let st = j.solve(&prob, &mut p).unwrap();
+        assert!(st.converged, "{st:?}");
+        for (a, &pa) in p.iter().enumerate() {
+            let exact = (a * (n - 1 - a)) as f64;
+            assert!((pa - exact).abs() < 1e-6 * 100.0, "a={a} p={pa} exact={exact}");
+        }
+    }
+}

@@ -1,0 +1,168 @@
+//! The particle set and engine settings a validated case file describes.
+//!
+//! Blocks are filled with particles at the centres of a square lattice of
+//! spacing Δx: x = x_min + (i + ½)Δx. Mass m = ρ0 Δx² (per metre of depth).
+//! Wall particles get the normal of the fluid-facing face they are nearest to
+//! (a face is fluid-facing when a fluid block touches it) and their depth
+//! behind it (d_b of eq. 29).
+
+use super::expr::Expr;
+use super::model::*;
+use crate::neighbours::Domain;
+use crate::particles::{Kind, Particles};
+use crate::physics::body_force::{BodyForce, Signal};
+
+fn value(v: &Value) -> Expr {
+    match v {
+        Value::Num(x) => Expr::Num(*x),
+        // Validated in `load`.
+        Value::Expr(s) => Expr::parse(s).unwrap_or(Expr::Num(f64::NAN)),
+    }
+}
+
+fn lattice(x: [f64; 2], y: [f64; 2], dx: f64) -> impl Iterator<Item = (f64, f64)> {
+    let nx = ((x[1] - x[0]) / dx).round() as usize;
+    let ny = ((y[1] - y[0]) / dx).round() as usize;
+    (0..ny).flat_map(move |j| (0..nx).map(move |i| (x[0] + (i as f64 + 0.5) * dx, y[0] + (j as f64 + 0.5) * dx)))
+}
+
+/// A 64-bit linear congruential generator (Knuth's MMIX constants): the
+/// lattice perturbation is the same on every machine and every run.
+struct Lcg(u64);
+
+impl Lcg {
+    /// Uniform in [-1/2, 1/2).
+    fn next_centered(&mut self) -> f64 {
+        self.0 = self.0.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+        (self.0 >> 11) as f64 / (1u64 << 53) as f64 - 0.5
+    }
+}
+
+/// The faces of wall block `w` that touch a fluid block: (outward normal, face coordinate).
+fn fluid_faces(w: &WallBlock, fluids: &[FluidBlock], domain: &Domain, tol: f64) -> Vec<([f64; 2], f64)> {
+    let mut out = Vec::new();
+    let overlaps = |a: [f64; 2], b: [f64; 2], axis: usize| {
+        let direct = a[1].min(b[1]) - a[0].max(b[0]) > tol;
+        // On a periodic axis a block spanning the period overlaps everything.
+        direct || domain.periodic[axis].is_some_and(|(lo, hi)| (a[1] - a[0]) >= hi - lo - tol)
+    };
+    let close = |a: f64, b: f64| (a - b).abs() <= tol;
+    for f in fluids {
+        if overlaps(w.x, f.x, 0) {
+            if close(w.y[1], f.y[0]) {
+                out.push(([0.0, 1.0], w.y[1]));
+            }
+            if close(w.y[0], f.y[1]) {
+                out.push(([0.0, -1.0], w.y[0]));
+            }
+        }
+        if overlaps(w.y, f.y, 1) {
+            if close(w.x[1], f.x[0]) {
+                out.push(([1.0, 0.0], w.x[1]));
+            }
+            if close(w.x[0], f.x[1]) {
+                out.push(([-1.0, 0.0], w.x[0]));
+            }
+        }
+    }
+    out
+}
+
+/// Error raised while building (a wall touching no fluid, without a `normal`).
+#[derive(Debug, thiserror::Error)]
+#[error(
+    "wall[{index}] `{name}` touches no fluid block; give it `normal = [nx, ny]` (unit normal of its fluid-facing face)"
+)]
+pub struct WallNormalError {
+    pub index: usize,
+    pub name: String,
+}
+
+pub fn domain(case: &CaseFile) -> Domain {
+    Domain { periodic: [case.domain.periodic_x.map(|r| (r[0], r[1])), case.domain.periodic_y.map(|r| (r[0], r[1]))] }
+}
+
+pub fn body_force(case: &CaseFile) -> BodyForce {
+    let sig = |s: SignalSpec| match s {
+        SignalSpec::Constant(a) => Signal::constant(a),
+        SignalSpec::Pulsed(p) => Signal { a: p.a, b: p.b, period: p.period },
+    };
+    BodyForce { x: sig(case.body_force.x), y: sig(case.body_force.y) }
+}
+
+/// The particles of a validated case, fluid first, then walls, in block order.
+pub fn particles(case: &CaseFile) -> Result<Particles, WallNormalError> {
+    let dx = case.particles.dx;
+    let h = dx * case.particles.h_over_dx;
+    let dom = domain(case);
+    let mat_index = |name: &str| case.materials.keys().position(|k| k == name).unwrap_or(0) as u32;
+    let mut p = Particles::default();
+    let add = |p: &mut Particles, x: f64, y: f64, m: &Material, kind: Kind, mat: u32, block: u32| {
+        let i = p.push_zeroed();
+        p.x[i] = x;
+        p.y[i] = y;
+        p.x0[i] = x;
+        p.y0[i] = y;
+        p.rho[i] = m.density;
+        p.rho0[i] = m.density;
+        p.mass[i] = m.density * dx * dx;
+        p.h[i] = h;
+        p.mu[i] = m.viscosity;
+        p.kind[i] = kind as u32;
+        p.material[i] = mat;
+        p.block[i] = block;
+        p.id[i] = i as u32;
+        i
+    };
+    for (bi, f) in case.fluid.iter().enumerate() {
+        let m = &case.materials[&f.material];
+        let (eu, ev, ep) = (value(&f.velocity[0]), value(&f.velocity[1]), value(&f.pressure));
+        let mut rnd = Lcg(0x5eed_0000 + bi as u64);
+        for (x, y) in lattice(f.x, f.y, dx) {
+            let (x, y) = (x + f.perturb * dx * rnd.next_centered(), y + f.perturb * dx * rnd.next_centered());
+            let i = add(&mut p, x, y, m, Kind::Fluid, mat_index(&f.material), bi as u32);
+            p.u[i] = eu.eval(x, y);
+            p.v[i] = ev.eval(x, y);
+            p.p[i] = ep.eval(x, y);
+        }
+    }
+    let nf = case.fluid.len();
+    for (wi, w) in case.wall.iter().enumerate() {
+        let m = &case.materials[&w.material];
+        let faces = match w.normal {
+            Some(n) => {
+                // The face with this outward normal: the block edge furthest along n.
+                let c = if n[0].abs() >= n[1].abs() {
+                    if n[0] > 0.0 { w.x[1] } else { w.x[0] }
+                } else if n[1] > 0.0 {
+                    w.y[1]
+                } else {
+                    w.y[0]
+                };
+                vec![(n, c)]
+            }
+            None => fluid_faces(w, &case.fluid, &dom, 1e-6 * dx),
+        };
+        if faces.is_empty() {
+            return Err(WallNormalError { index: wi, name: w.name.clone() });
+        }
+        for (x, y) in lattice(w.x, w.y, dx) {
+            let i = add(&mut p, x, y, m, Kind::Wall, mat_index(&w.material), (nf + wi) as u32);
+            p.u[i] = w.velocity[0];
+            p.v[i] = w.velocity[1];
+            // Nearest fluid-facing face.
+            let (n, depth) = faces
+                .iter()
+                .map(|&(n, c)| {
+                    let d = if n[0].abs() >= n[1].abs() { (c - x) * n[0].signum() } else { (c - y) * n[1].signum() };
+                    (n, d)
+                })
+                .min_by(|a, b| a.1.total_cmp(&b.1))
+                .unwrap_or(([0.0, 1.0], 0.0));
+            p.wall_nx[i] = n[0];
+            p.wall_ny[i] = n[1];
+            p.wall_depth[i] = depth.max(0.0);
+        }
+    }
+    Ok(p)
+}

@@ -1,0 +1,319 @@
+//! Loading and validating a case file. Every error names the file, the line
+//! (where it can be found) and the key, and says what is expected.
+
+use super::expr::Expr;
+use super::model::*;
+use crate::kernel;
+use std::path::Path;
+
+#[derive(Debug, thiserror::Error)]
+pub enum CaseError {
+    #[error("cannot read case file {file}: {source}")]
+    Io { file: String, source: std::io::Error },
+    #[error("{file}: {message}")]
+    Syntax { file: String, message: String },
+    #[error("{file}:{}: `{key}`: {message}", line.map(|l| l.to_string()).unwrap_or_else(|| "?".into()))]
+    Invalid { file: String, line: Option<usize>, key: String, message: String },
+}
+
+/// Reads and validates `path`.
+pub fn load(path: &Path) -> Result<CaseFile, CaseError> {
+    let file = path.display().to_string();
+    let src = std::fs::read_to_string(path).map_err(|source| CaseError::Io { file: file.clone(), source })?;
+    parse(&src, &file)
+}
+
+/// Parses and validates case text; `file` names it in errors.
+pub fn parse(src: &str, file: &str) -> Result<CaseFile, CaseError> {
+    let case: CaseFile = toml::from_str(src).map_err(|e| CaseError::Syntax {
+        file: file.to_string(),
+        message: e.to_string().trim_end().replace('\n', "\n    "),
+    })?;
+    Validator { src, file }.check(&case)?;
+    Ok(case)
+}
+
+/// Where a key lives: a table (`materials.water`), or the `index`-th entry of
+/// an array of tables (`fluid`, 2).
+#[derive(Clone, Copy)]
+struct Loc<'a> {
+    table: &'a str,
+    index: Option<usize>,
+}
+
+struct Validator<'a> {
+    src: &'a str,
+    file: &'a str,
+}
+
+impl Validator<'_> {
+    /// Line (1-based) of `key = ...` inside the table `loc`, else of the table header.
+    fn line_of(&self, loc: Loc, key: &str) -> Option<usize> {
+        let mut current = String::new();
+        let mut count: isize = -1;
+        let mut header_line = None;
+        for (i, raw) in self.src.lines().enumerate() {
+            let line = raw.trim();
+            if let Some(name) = line.strip_prefix("[[").and_then(|l| l.split("]]").next()) {
+                current = name.trim().to_string();
+                if current == loc.table {
+                    count += 1;
+                }
+                if loc.index.map(|k| k as isize == count).unwrap_or(false) && current == loc.table {
+                    header_line = Some(i + 1);
+                }
+                continue;
+            }
+            if let Some(name) = line.strip_prefix('[').and_then(|l| l.split(']').next()) {
+                current = name.trim().to_string();
+                if loc.index.is_none() && current == loc.table {
+                    header_line = Some(i + 1);
+                }
+                continue;
+            }
+            let in_loc = current == loc.table && loc.index.map(|k| k as isize == count).unwrap_or(true);
+            if in_loc
+                && let Some((k, _)) = line.split_once('=')
+                && k.trim().trim_matches('"') == key
+            {
+                return Some(i + 1);
+            }
+        }
+        header_line
+    }
+
+    fn err(&self, loc: Loc, key: &str, message: impl Into<String>) -> CaseError {
+        let shown = match loc.index {
+            Some(i) => format!("{}[{}].{}", loc.table, i, key),
+            None if loc.table.is_empty() => key.to_string(),
+            None => format!("{}.{}", loc.table, key),
+        };
+        CaseError::Invalid {
+            file: self.file.to_string(),
+            line: self.line_of(loc, key),
+            key: shown,
+            message: message.into(),
+        }
+    }
+
+    fn positive(&self, loc: Loc, key: &str, v: f64, unit: &str) -> Result<(), CaseError> {
+        if !(v.is_finite() && v > 0.0) {
+            return Err(self.err(loc, key, format!("is {v}; expected a positive number ({unit})")));
+        }
+        Ok(())
+    }
+
+    fn extent(&self, loc: Loc, key: &str, r: [f64; 2], dx: f64) -> Result<usize, CaseError> {
+        if !(r[0].is_finite() && r[1].is_finite() && r[1] > r[0]) {
+            return Err(self.err(loc, key, format!("is {r:?}; expected [min, max] with max > min (m)")));
+        }
+        let n = (r[1] - r[0]) / dx;
+        let k = n.round();
+        if k < 1.0 || (n - k).abs() > 1e-6 * n.max(1.0) {
+            return Err(self.err(
+                loc,
+                key,
+                format!(
+                    "spans {} m = {n:.4} particle spacings; expected a whole number (≥ 1) of dx = {dx} m",
+                    r[1] - r[0]
+                ),
+            ));
+        }
+        Ok(k as usize)
+    }
+
+    fn material<'c>(&self, case: &'c CaseFile, loc: Loc, name: &str) -> Result<&'c Material, CaseError> {
+        case.materials.get(name).ok_or_else(|| {
+            let known: Vec<&str> = case.materials.keys().map(|s| s.as_str()).collect();
+            self.err(loc, "material", format!("`{name}` is not defined; expected one of {known:?} ([materials.NAME])"))
+        })
+    }
+
+    fn check(&self, case: &CaseFile) -> Result<(), CaseError> {
+        let top = |t| Loc { table: t, index: None };
+        for (name, m) in &case.materials {
+            let t = format!("materials.{name}");
+            let loc = Loc { table: &t, index: None };
+            self.positive(loc, "density", m.density, "kg/m³")?;
+            if !(m.viscosity.is_finite() && m.viscosity >= 0.0) {
+                return Err(self.err(
+                    loc,
+                    "viscosity",
+                    format!("is {}; expected a dynamic viscosity ≥ 0 (Pa·s)", m.viscosity),
+                ));
+            }
+        }
+        let dx = case.particles.dx;
+        self.positive(top("particles"), "dx", dx, "m")?;
+        self.positive(top("particles"), "h_over_dx", case.particles.h_over_dx, "h/Δx")?;
+        let h = dx * case.particles.h_over_dx;
+        if case.fluid.is_empty() {
+            return Err(self.err(top(""), "fluid", "no fluid block; expected at least one [[fluid]] table"));
+        }
+        for (key, r) in [("periodic_x", case.domain.periodic_x), ("periodic_y", case.domain.periodic_y)] {
+            if let Some(r) = r {
+                self.extent(top("domain"), key, r, dx)?;
+                let need = 3.0 * kernel::SUPPORT * h;
+                if (r[1] - r[0]) < need {
+                    return Err(self.err(
+                        top("domain"),
+                        key,
+                        format!(
+                            "period {} m is shorter than 3 kernel supports ({need} m = 9h); the minimum image needs it",
+                            r[1] - r[0]
+                        ),
+                    ));
+                }
+            }
+        }
+        let mut rects: Vec<(String, Loc, [f64; 2], [f64; 2])> = Vec::new();
+        for (i, f) in case.fluid.iter().enumerate() {
+            let loc = Loc { table: "fluid", index: Some(i) };
+            self.material(case, loc, &f.material)?;
+            self.extent(loc, "x", f.x, dx)?;
+            self.extent(loc, "y", f.y, dx)?;
+            for (k, v) in f.velocity.iter().enumerate() {
+                if let Value::Expr(s) = v {
+                    Expr::parse(s).map_err(|e| self.err(loc, "velocity", format!("component {k}: {e}")))?;
+                }
+            }
+            if !(f.perturb.is_finite() && (0.0..=0.5).contains(&f.perturb)) {
+                return Err(self.err(
+                    loc,
+                    "perturb",
+                    format!("is {}; expected a fraction of dx from 0 to 0.5", f.perturb),
+                ));
+            }
+            if let Value::Expr(s) = &f.pressure {
+                Expr::parse(s).map_err(|e| self.err(loc, "pressure", e))?;
+            }
+            rects.push((format!("fluid[{i}] `{}`", f.name), loc, f.x, f.y));
+        }
+        for (i, w) in case.wall.iter().enumerate() {
+            let loc = Loc { table: "wall", index: Some(i) };
+            self.material(case, loc, &w.material)?;
+            self.extent(loc, "x", w.x, dx)?;
+            self.extent(loc, "y", w.y, dx)?;
+            if w.velocity.iter().any(|v| !v.is_finite()) {
+                return Err(self.err(loc, "velocity", "expected two finite numbers [u, v] (m/s)"));
+            }
+            if let Some(nrm) = w.normal {
+                let len = nrm[0].hypot(nrm[1]);
+                if !(len.is_finite() && (len - 1.0).abs() < 1e-6) {
+                    return Err(self.err(loc, "normal", format!("is {nrm:?}; expected a unit vector")));
+                }
+            }
+            let thick = (w.x[1] - w.x[0]).min(w.y[1] - w.y[0]);
+            let need = kernel::SUPPORT * h;
+            if thick < need - 1e-9 * need {
+                let layers = (thick / dx).round();
+                return Err(self.err(
+                    loc,
+                    "y",
+                    format!(
+                        "wall is {layers} layers ({thick} m) thick; the kernel support 3h = {need} m needs at least {} layers",
+                        (need / dx).ceil()
+                    ),
+                ));
+            }
+            rects.push((format!("wall[{i}] `{}`", w.name), loc, w.x, w.y));
+        }
+        // Blocks must not overlap (touching is fine).
+        let tol = 1e-9 * dx;
+        for i in 0..rects.len() {
+            for j in 0..i {
+                let (a, b) = (&rects[i], &rects[j]);
+                let ox = a.2[1].min(b.2[1]) - a.2[0].max(b.2[0]);
+                let oy = a.3[1].min(b.3[1]) - a.3[0].max(b.3[0]);
+                if ox > tol && oy > tol {
+                    return Err(self.err(
+                        a.1,
+                        "x",
+                        format!(
+                            "{} overlaps {} (by {ox:.3e} m × {oy:.3e} m); particles of two blocks would coincide",
+                            a.0, b.0
+                        ),
+                    ));
+                }
+            }
+        }
+        for (key, s) in [("x", case.body_force.x), ("y", case.body_force.y)] {
+            let ok = match s {
+                SignalSpec::Constant(a) => a.is_finite(),
+                SignalSpec::Pulsed(p) => p.a.is_finite() && p.b.is_finite() && p.period.is_finite() && p.period > 0.0,
+            };
+            if !ok {
+                return Err(self.err(top("body_force"), key, "expected finite numbers and a period > 0 (s)"));
+            }
+        }
+        if !(case.walls.beta_max.is_finite() && case.walls.beta_max >= 1.0) {
+            return Err(self.err(
+                top("walls"),
+                "beta_max",
+                format!("is {}; expected a number ≥ 1", case.walls.beta_max),
+            ));
+        }
+        let t = &case.time;
+        self.positive(top("time"), "t_end", t.t_end, "s")?;
+        for (k, v) in [("viscous", t.viscous), ("cfl", t.cfl), ("force", t.force)] {
+            self.positive(top("time"), k, v, "dimensionless coefficient")?;
+        }
+        if let Some(dt) = t.dt {
+            self.positive(top("time"), "dt", dt, "s")?;
+        }
+        if let Some(v) = t.max_speed {
+            self.positive(top("time"), "max_speed", v, "m/s")?;
+        }
+        let j = &case.pressure.jacobi;
+        if !(j.omega > 0.0 && j.omega <= 1.0) {
+            return Err(self.err(top("pressure.jacobi"), "omega", format!("is {}; expected 0 < ω ≤ 1", j.omega)));
+        }
+        self.positive(top("pressure.jacobi"), "tolerance", j.tolerance, "relative residual")?;
+        if j.max_iterations < j.min_iterations.max(1) {
+            return Err(self.err(
+                top("pressure.jacobi"),
+                "max_iterations",
+                "expected max_iterations ≥ max(1, min_iterations)",
+            ));
+        }
+        if let Some(s) = case.shifting {
+            if !(s.coefficient.is_finite() && (0.0..=0.5).contains(&s.coefficient)) {
+                return Err(self.err(
+                    top("shifting"),
+                    "coefficient",
+                    format!("is {}; expected 0 ≤ A ≤ 0.5 (D = A h², stable for A ≤ 0.5)", s.coefficient),
+                ));
+            }
+            if !(s.clump_r.is_finite() && s.clump_r >= 0.0) {
+                return Err(self.err(top("shifting"), "clump_r", "expected a number ≥ 0"));
+            }
+            if !(1..=8).contains(&s.clump_n) {
+                return Err(self.err(top("shifting"), "clump_n", "expected an integer from 1 to 8"));
+            }
+        }
+        if let Some(e) = case.output.every {
+            self.positive(top("output"), "every", e, "s")?;
+        }
+        for (i, p) in case.probe.iter().enumerate() {
+            let loc = Loc { table: "probe", index: Some(i) };
+            if p.points < 2 {
+                return Err(self.err(loc, "points", format!("is {}; expected at least 2", p.points)));
+            }
+            if p.name.is_empty() || !p.name.chars().all(|c| c.is_ascii_alphanumeric() || c == '_' || c == '-') {
+                return Err(self.err(
+                    loc,
+                    "name",
+                    "expected a non-empty name of letters, digits, _ or - (it names a file)",
+                ));
+            }
+        }
+        Ok(())
+    }
+}
+
+/// Checks a case's fixed time step against the stability limits; used by the
+/// engine once the particle set (and so the peak speed) is known.
+pub fn dt_error(file: &str, src: &str, message: String) -> CaseError {
+    let v = Validator { src, file };
+    v.err(Loc { table: "time", index: None }, "dt", message)
+}

@@ -1,0 +1,321 @@
+//! The case file, as TOML (serde; unknown keys are refused). SI units
+//! throughout; the README documents every key.
+
+use serde::Deserialize;
+use std::collections::BTreeMap;
+
+#[derive(Clone, Debug, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct CaseFile {
+    #[serde(default)]
+    pub case: CaseMeta,
+    pub materials: BTreeMap<String, Material>,
+    pub particles: ParticleSpec,
+    #[serde(default)]
+    pub domain: DomainSpec,
+    #[serde(default)]
+    pub fluid: Vec<FluidBlock>,
+    #[serde(default)]
+    pub wall: Vec<WallBlock>,
+    #[serde(default)]
+    pub walls: WallSettings,
+    #[serde(default)]
+    pub body_force: BodyForceSpec,
+    pub time: TimeSpec,
+    #[serde(default)]
+    pub pressure: PressureSpec,
+    #[serde(default)]
+    pub shifting: Option<ShiftingSpec>,
+    #[serde(default)]
+    pub output: OutputSpec,
+    #[serde(default)]
+    pub probe: Vec<ProbeSpec>,
+}
+
+#[derive(Clone, Debug, Default, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct CaseMeta {
+    #[serde(default)]
+    pub name: String,
+    #[serde(default)]
+    pub description: String,
+}
+
+#[derive(Clone, Debug, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct Material {
+    /// Reference density ρ0 (kg/m³).
+    pub density: f64,
+    /// Dynamic viscosity μ (Pa·s).
+    #[serde(default)]
+    pub viscosity: f64,
+}
+
+#[derive(Clone, Debug, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct ParticleSpec {
+    /// Initial particle spacing Δx (m).
+    pub dx: f64,
+    /// Smoothing length over spacing, h/Δx.
+    #[serde(default = "one")]
+    pub h_over_dx: f64,
+}
+
+fn one() -> f64 {
+    1.0
+}
+
+#[derive(Clone, Debug, Default, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct DomainSpec {
+    /// Periodic in x over [lo, hi) (m).
+    pub periodic_x: Option<[f64; 2]>,
+    /// Periodic in y over [lo, hi) (m).
+    pub periodic_y: Option<[f64; 2]>,
+}
+
+/// A number or an expression in x and y.
+#[derive(Clone, Debug, Deserialize, PartialEq)]
+#[serde(untagged, expecting = "a number or a string holding an expression in x and y, e.g. \"sin(2*pi*x)\"")]
+pub enum Value {
+    Num(f64),
+    Expr(String),
+}
+
+impl Default for Value {
+    fn default() -> Self {
+        Value::Num(0.0)
+    }
+}
+
+#[derive(Clone, Debug, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct FluidBlock {
+    #[serde(default)]
+    pub name: String,
+    pub material: String,
+    /// Extent [x_min, x_max] (m).
+    pub x: [f64; 2],
+    /// Extent [y_min, y_max] (m).
+    pub y: [f64; 2],
+    /// Initial velocity [u, v] (m/s): numbers or expressions in x, y.
+    #[serde(default)]
+    pub velocity: [Value; 2],
+    /// Initial pressure (Pa): the first warm start.
+    #[serde(default)]
+    pub pressure: Value,
+    /// Random displacement of the lattice, as a fraction of Δx (each
+    /// coordinate uniform in ±perturb/2; deterministic). A perfect lattice
+    /// stretched by a symmetric flow has ∇C = 0 by symmetry, so shifting
+    /// cannot act on it.
+    #[serde(default)]
+    pub perturb: f64,
+}
+
+#[derive(Clone, Debug, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct WallBlock {
+    #[serde(default)]
+    pub name: String,
+    pub material: String,
+    pub x: [f64; 2],
+    pub y: [f64; 2],
+    /// Prescribed velocity [u, v] (m/s), constant.
+    #[serde(default)]
+    pub velocity: [f64; 2],
+    /// Unit normal of the fluid-facing surface; detected from the fluid blocks when absent.
+    pub normal: Option<[f64; 2]>,
+}
+
+/// Settings of the no-slip wall treatment.
+#[derive(Clone, Copy, Debug, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct WallSettings {
+    /// Cap of the ghost-velocity factor β (eq. 29); Morris et al. 1997 use 1.5.
+    #[serde(default = "beta_max")]
+    pub beta_max: f64,
+}
+
+impl Default for WallSettings {
+    fn default() -> Self {
+        WallSettings { beta_max: beta_max() }
+    }
+}
+
+fn beta_max() -> f64 {
+    crate::boundary::walls::DEFAULT_BETA_MAX
+}
+
+/// One axis of the body force: a constant, or a + b sin(2πt/T).
+#[derive(Clone, Copy, Debug, Deserialize, PartialEq)]
+#[serde(untagged, expecting = "a number (m/s²) or a table { a = .., b = .., period = .. }")]
+pub enum SignalSpec {
+    Constant(f64),
+    Pulsed(PulsedSpec),
+}
+
+impl Default for SignalSpec {
+    fn default() -> Self {
+        SignalSpec::Constant(0.0)
+    }
+}
+
+#[derive(Clone, Copy, Debug, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct PulsedSpec {
+    pub a: f64,
+    pub b: f64,
+    pub period: f64,
+}
+
+#[derive(Clone, Copy, Debug, Default, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct BodyForceSpec {
+    #[serde(default)]
+    pub x: SignalSpec,
+    #[serde(default)]
+    pub y: SignalSpec,
+}
+
+#[derive(Clone, Copy, Debug, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct TimeSpec {
+    /// End time (s).
+    pub t_end: f64,
+    /// Fixed time step (s); by default the smallest stability limit, every step.
+    pub dt: Option<f64>,
+    /// Expected peak speed (m/s) for the advective limit, when larger than the current one.
+    pub max_speed: Option<f64>,
+    #[serde(default = "c_visc")]
+    pub viscous: f64,
+    #[serde(default = "c_cfl")]
+    pub cfl: f64,
+    #[serde(default = "c_force")]
+    pub force: f64,
+}
+
+fn c_visc() -> f64 {
+    0.125
+}
+fn c_cfl() -> f64 {
+    0.25
+}
+fn c_force() -> f64 {
+    0.25
+}
+
+/// The pressure step.
+#[derive(Clone, Copy, Debug, Default, Deserialize, PartialEq, Eq, clap::ValueEnum)]
+#[serde(rename_all = "kebab-case")]
+pub enum SolverKind {
+    #[default]
+    Jacobi,
+}
+
+#[derive(Clone, Copy, Debug, Default, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct PressureSpec {
+    #[serde(default)]
+    pub solver: SolverKind,
+    #[serde(default)]
+    pub jacobi: JacobiSpec,
+}
+
+#[derive(Clone, Copy, Debug, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct JacobiSpec {
+    #[serde(default = "omega")]
+    pub omega: f64,
+    #[serde(default = "tol")]
+    pub tolerance: f64,
+    #[serde(default = "min_it")]
+    pub min_iterations: u32,
+    #[serde(default = "max_it")]
+    pub max_iterations: u32,
+    #[serde(default = "yes")]
+    pub warm_start: bool,
+}
+
+impl Default for JacobiSpec {
+    fn default() -> Self {
+        JacobiSpec {
+            omega: omega(),
+            tolerance: tol(),
+            min_iterations: min_it(),
+            max_iterations: max_it(),
+            warm_start: true,
+        }
+    }
+}
+
+fn omega() -> f64 {
+    0.5
+}
+fn tol() -> f64 {
+    1e-6
+}
+fn min_it() -> u32 {
+    1
+}
+fn max_it() -> u32 {
+    2000
+}
+fn yes() -> bool {
+    true
+}
+
+#[derive(Clone, Copy, Debug, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct ShiftingSpec {
+    /// A in D = A h² (Lind et al. 2012; ≤ 0.5).
+    #[serde(default = "half")]
+    pub coefficient: f64,
+    /// R of the anti-clumping term.
+    #[serde(default = "clump_r")]
+    pub clump_r: f64,
+    /// n of the anti-clumping term.
+    #[serde(default = "clump_n")]
+    pub clump_n: i32,
+}
+
+fn half() -> f64 {
+    0.5
+}
+fn clump_r() -> f64 {
+    0.2
+}
+fn clump_n() -> i32 {
+    4
+}
+
+#[derive(Clone, Copy, Debug, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct OutputSpec {
+    /// Interval between outputs of probes and diagnostics (s).
+    pub every: Option<f64>,
+    /// Re-sort particles in Morton order every this many steps (0: never).
+    #[serde(default = "sort_every")]
+    pub sort_every: u64,
+}
+
+impl Default for OutputSpec {
+    fn default() -> Self {
+        OutputSpec { every: None, sort_every: sort_every() }
+    }
+}
+
+fn sort_every() -> u64 {
+    20
+}
+
+#[derive(Clone, Debug, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct ProbeSpec {
+    pub name: String,
+    /// Start point (m).
+    pub from: [f64; 2],
+    /// End point (m).
+    pub to: [f64; 2],
+    /// Number of sample points, ≥ 2.
+    pub points: usize,
+}

@@ -1,0 +1,23 @@
+//! sphfsi: fluid–structure interaction with projection (incompressible) SPH.
+//!
+//! The engine follows Farahani, Amanifard & Pouryoussefi (the seed paper):
+//! an explicit two-step projection scheme (prediction with the Morris viscous
+//! term, correction by a pressure Poisson equation) with no-slip walls by
+//! ghost-velocity extrapolation. See DESIGN.md in the project's shared folder
+//! and the README for the case-file format.
+
+pub mod boundary;
+pub mod case;
+pub mod kernel;
+pub mod neighbours;
+pub mod pairs;
+pub mod particles;
+pub mod physics;
+pub mod probes;
+pub mod run;
+pub mod sim;
+pub mod step;
+pub mod timestep;
+pub mod timing;
+
+pub use sim::Simulation;

@@ -1,0 +1,75 @@
+//! Pair geometry computed once per step and reused by every pass of the step:
+//! for each CSR entry (a, b) the minimum-image separation x_ab = x_a − x_b,
+//! r_ab² and the kernel gradient factor F_ab = W'(r_ab, h_ab)/r_ab, so that
+//! ∇_a W_ab = F_ab x_ab (seed eq. 16) with h_ab = (h_a + h_b)/2.
+
+use crate::kernel;
+use crate::neighbours::{Domain, NeighbourList};
+use rayon::prelude::*;
+
+/// The entries of one row: (particle, dx, dy, r², F, h_ab).
+type PairRow<'a> = (usize, &'a mut [f64], &'a mut [f64], &'a mut [f64], &'a mut [f64], &'a mut [f64]);
+
+#[derive(Clone, Debug, Default)]
+pub struct Pairs {
+    pub dx: Vec<f64>,
+    pub dy: Vec<f64>,
+    pub r2: Vec<f64>,
+    /// F_ab = W'(r, h_ab)/r (1/m⁴), ≤ 0.
+    pub f: Vec<f64>,
+    /// h_ab (m).
+    pub h: Vec<f64>,
+}
+
+impl Pairs {
+    /// Fills the cache for every entry of `nl` (rows computed in parallel,
+    /// each writing only its own entries).
+    pub fn compute(&mut self, nl: &NeighbourList, x: &[f64], y: &[f64], h: &[f64], domain: &Domain) {
+        let m = nl.indices.len();
+        for v in [&mut self.dx, &mut self.dy, &mut self.r2, &mut self.f, &mut self.h] {
+            v.resize(m, 0.0);
+        }
+        let n = nl.len();
+        // Split the entry arrays into one mutable slice per row.
+        let mut rows: Vec<PairRow> = Vec::with_capacity(n);
+        let (mut dx, mut dy, mut r2, mut f, mut hh) =
+            (&mut self.dx[..], &mut self.dy[..], &mut self.r2[..], &mut self.f[..], &mut self.h[..]);
+        for a in 0..n {
+            let len = (nl.offsets[a + 1] - nl.offsets[a]) as usize;
+            let (d0, d1) = dx.split_at_mut(len);
+            let (e0, e1) = dy.split_at_mut(len);
+            let (r0, r1) = r2.split_at_mut(len);
+            let (f0, f1) = f.split_at_mut(len);
+            let (h0, h1) = hh.split_at_mut(len);
+            rows.push((a, d0, e0, r0, f0, h0));
+            (dx, dy, r2, f, hh) = (d1, e1, r1, f1, h1);
+        }
+        rows.par_iter_mut().with_min_len(256).for_each(|(a, dx, dy, r2, f, hh)| {
+            let a = *a;
+            for (k, &b) in nl.neighbours(a).iter().enumerate() {
+                let b = b as usize;
+                let sx = domain.min_image(0, x[a] - x[b]);
+                let sy = domain.min_image(1, y[a] - y[b]);
+                let rr = sx * sx + sy * sy;
+                let hab = 0.5 * (h[a] + h[b]);
+                dx[k] = sx;
+                dy[k] = sy;
+                r2[k] = rr;
+                hh[k] = hab;
+                f[k] = kernel::grad_factor(rr.sqrt(), hab);
+            }
+        });
+    }
+}
+
+/// Runs `f(a, range)` for every particle `a` in parallel, writing `out[a]`:
+/// the per-particle gather used by every physics pass.
+pub fn gather<T: Send, F>(nl: &NeighbourList, out: &mut [T], f: F)
+where
+    F: Fn(usize, std::ops::Range<usize>) -> T + Sync,
+{
+    out.par_iter_mut().enumerate().with_min_len(256).for_each(|(a, o)| {
+        let r = nl.offsets[a] as usize..nl.offsets[a + 1] as usize;
+        *o = f(a, r);
+    });
+}

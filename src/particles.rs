@@ -1,0 +1,199 @@
+//! Particle storage: one struct of arrays, each field declared once.
+//!
+//! The table in `particle_fields!` below is the single declaration of every
+//! per-particle field: its name, unit and whether it is written to output.
+//! Every field is permuted by the Morton sort and belongs to the state that a
+//! checkpoint stores; per-step scratch arrays live in `step::Scratch`, not here.
+
+/// What a particle is. Stored as `u32` in the `kind` field.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+#[repr(u32)]
+pub enum Kind {
+    /// Incompressible fluid: moved by the projection step.
+    Fluid = 0,
+    /// Rigid wall: velocity prescribed, takes part in continuity and the pressure step.
+    Wall = 1,
+}
+
+impl Kind {
+    pub fn from_u32(k: u32) -> Kind {
+        match k {
+            0 => Kind::Fluid,
+            _ => Kind::Wall,
+        }
+    }
+}
+
+/// Description of one field, for output and diagnostics.
+#[derive(Clone, Copy, Debug)]
+pub struct FieldInfo {
+    pub name: &'static str,
+    pub unit: &'static str,
+    /// Written to per-particle output (VTK).
+    pub output: bool,
+}
+
+macro_rules! particle_fields {
+    (
+        f64 { $( $(#[$fm:meta])* $fname:ident : $funit:literal, $fout:literal; )* }
+        u32 { $( $(#[$im:meta])* $iname:ident : $iunit:literal, $iout:literal; )* }
+    ) => {
+        /// All particles, one `Vec` per field (struct of arrays).
+        #[derive(Clone, Debug, Default, PartialEq)]
+        pub struct Particles {
+            $( $(#[$fm])* pub $fname: Vec<f64>, )*
+            $( $(#[$im])* pub $iname: Vec<u32>, )*
+        }
+
+        /// The `f64` fields in declaration order.
+        pub const F64_FIELDS: &[FieldInfo] = &[
+            $( FieldInfo { name: stringify!($fname), unit: $funit, output: $fout }, )*
+        ];
+        /// The `u32` fields in declaration order.
+        pub const U32_FIELDS: &[FieldInfo] = &[
+            $( FieldInfo { name: stringify!($iname), unit: $iunit, output: $iout }, )*
+        ];
+
+        impl Particles {
+            /// Number of particles.
+            pub fn len(&self) -> usize { self.x.len() }
+            pub fn is_empty(&self) -> bool { self.x.is_empty() }
+
+            /// Append one particle with every field zero; returns its index.
+            pub fn push_zeroed(&mut self) -> usize {
+                $( self.$fname.push(0.0); )*
+                $( self.$iname.push(0); )*
+                self.x.len() - 1
+            }
+
+            /// The `f64` fields, in the order of [`F64_FIELDS`].
+            pub fn f64_fields(&self) -> Vec<&[f64]> {
+                vec![ $( &self.$fname[..], )* ]
+            }
+            /// The `u32` fields, in the order of [`U32_FIELDS`].
+            pub fn u32_fields(&self) -> Vec<&[u32]> {
+                vec![ $( &self.$iname[..], )* ]
+            }
+            pub fn f64_fields_mut(&mut self) -> Vec<&mut Vec<f64>> {
+                vec![ $( &mut self.$fname, )* ]
+            }
+            pub fn u32_fields_mut(&mut self) -> Vec<&mut Vec<u32>> {
+                vec![ $( &mut self.$iname, )* ]
+            }
+        }
+    };
+}
+
+particle_fields! {
+    f64 {
+        /// Position x (m).
+        x: "m", false;
+        /// Position y (m).
+        y: "m", false;
+        /// Velocity x (m/s).
+        u: "m/s", true;
+        /// Velocity y (m/s).
+        v: "m/s", true;
+        /// Density ρ0 + Δt dρ/dt of the last step's final velocity (eq. 20): the
+        /// compression left after the projection (kg/m^3).
+        rho: "kg/m^3", true;
+        /// Pressure (Pa); also the warm start of the next pressure solve.
+        p: "Pa", true;
+        /// Mass (kg per metre of depth, 2-D).
+        mass: "kg/m", false;
+        /// Smoothing length (m).
+        h: "m", false;
+        /// Reference density rho0 of the particle's material (kg/m^3).
+        rho0: "kg/m^3", false;
+        /// Dynamic viscosity (Pa s); walls carry the viscosity of the fluid they bound.
+        mu: "Pa s", false;
+        /// Initial position x (m), for displacement output.
+        x0: "m", false;
+        /// Initial position y (m).
+        y0: "m", false;
+        /// Wall particles: unit normal of the fluid-facing wall surface, x.
+        wall_nx: "1", false;
+        /// Wall particles: unit normal of the fluid-facing wall surface, y.
+        wall_ny: "1", false;
+        /// Wall particles: distance behind the wall surface (m), d_b of eq. 29.
+        wall_depth: "m", false;
+    }
+    u32 {
+        /// Stable particle identity (unchanged by the sort).
+        id: "1", true;
+        /// [`Kind`] as u32.
+        kind: "1", true;
+        /// Index of the material in the case file.
+        material: "1", true;
+        /// Index of the block (fluid or wall) the particle was created in.
+        block: "1", false;
+    }
+}
+
+impl Particles {
+    pub fn kind_of(&self, i: usize) -> Kind {
+        Kind::from_u32(self.kind[i])
+    }
+
+    pub fn is_fluid(&self, i: usize) -> bool {
+        self.kind[i] == Kind::Fluid as u32
+    }
+
+    /// Reorder every field: after the call, slot k holds the particle that was at `perm[k]`.
+    pub fn permute(&mut self, perm: &[u32]) {
+        assert_eq!(perm.len(), self.len(), "permutation length");
+        let mut tmp_f = Vec::with_capacity(perm.len());
+        for f in self.f64_fields_mut() {
+            tmp_f.clear();
+            tmp_f.extend(perm.iter().map(|&k| f[k as usize]));
+            std::mem::swap(f, &mut tmp_f);
+        }
+        let mut tmp_u = Vec::with_capacity(perm.len());
+        for f in self.u32_fields_mut() {
+            tmp_u.clear();
+            tmp_u.extend(perm.iter().map(|&k| f[k as usize]));
+            std::mem::swap(f, &mut tmp_u);
+        }
+    }
+
+    /// Count of particles of a kind.
+    pub fn count(&self, kind: Kind) -> usize {
+        self.kind.iter().filter(|&&k| k == kind as u32).count()
+    }
+
+    /// Total mass of the particles of a kind, summed in index order of the ids
+    /// (so the value does not depend on the sort order).
+    pub fn total_mass(&self, kind: Kind) -> f64 {
+        let mut pairs: Vec<(u32, f64)> =
+            (0..self.len()).filter(|&i| self.kind[i] == kind as u32).map(|i| (self.id[i], self.mass[i])).collect();
+        pairs.sort_by_key(|&(id, _)| id);
+        pairs.iter().map(|&(_, m)| m).sum()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn field_tables_match_struct() {
+        let p = Particles::default();
+        assert_eq!(p.f64_fields().len(), F64_FIELDS.len());
+        assert_eq!(p.u32_fields().len(), U32_FIELDS.len());
+    }
+
+    #[test]
+    fn permute_moves_every_field() {
+        let mut p = Particles::default();
+        for i in 0..4 {
+            let k = p.push_zeroed();
+            p.x[k] = i as f64;
+            p.wall_depth[k] = 10.0 * i as f64;
+            p.id[k] = i;
+        }
+        p.permute(&[2, 0, 3, 1]);
+        assert_eq!(p.x, vec![2.0, 0.0, 3.0, 1.0]);
+        assert_eq!(p.wall_depth, vec![20.0, 0.0, 30.0, 10.0]);
+        assert_eq!(p.id, vec![2, 0, 3, 1]);
+    }
+}

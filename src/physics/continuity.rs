@@ -1,0 +1,27 @@
+//! Continuity equation, seed eq. 20 (eq. 14 with Φ = 1):
+//!
+//! (dρ/dt)_a = ρ_a Σ_b (m_b/ρ_b) (u_a − u_b)·∇_a W_ab.
+//!
+//! The fluid is incompressible, so the densities on the right are the
+//! reference densities ρ0 (the state at the start of a step is taken as
+//! uncompressed: the divergence-free projection of Cummins & Rudman 1999).
+//! Carrying ρ by this equation instead lets the constant mode of the density
+//! drift (the PPE of a periodic box cannot remove it): measured, Taylor–Green
+//! at 50² reached |ρ/ρ0 − 1| = 15 % after 50 steps and blew up.
+//! Walls take part with their own (prescribed) velocity, so fluid approaching
+//! a wall compresses the wall particles and the pressure step pushes it back.
+
+use super::Ctx;
+
+/// dρ/dt of particle `a` for the velocity field (u, v) (kg/m³/s).
+pub fn density_rate(c: &Ctx, u: &[f64], v: &[f64], a: usize, row: std::ops::Range<usize>) -> f64 {
+    let p = c.p;
+    let mut s = 0.0;
+    for k in row {
+        let b = c.nl.indices[k] as usize;
+        let f = c.pairs.f[k];
+        let div = (u[a] - u[b]) * c.pairs.dx[k] * f + (v[a] - v[b]) * c.pairs.dy[k] * f;
+        s += p.mass[b] / p.rho0[b] * div;
+    }
+    p.rho0[a] * s
+}

@@ -1,0 +1,28 @@
+//! One file per physical term. Each exposes the per-particle numerics as a
+//! plain function of the particle index and its neighbour range; the parallel
+//! loop lives in `pairs::gather` and the composition in `step`.
+
+pub mod body_force;
+pub mod continuity;
+pub mod poisson;
+pub mod pressure_gradient;
+pub mod shifting;
+pub mod viscous;
+
+use crate::neighbours::NeighbourList;
+use crate::pairs::Pairs;
+use crate::particles::Particles;
+
+/// What every pair pass reads: particles, their neighbour list and the pair cache.
+#[derive(Clone, Copy)]
+pub struct Ctx<'a> {
+    pub p: &'a Particles,
+    pub nl: &'a NeighbourList,
+    pub pairs: &'a Pairs,
+}
+
+/// η² = 0.01 h_ab², the regulariser of eqs. 17 and 24.
+#[inline]
+pub fn eta2(h_ab: f64) -> f64 {
+    0.01 * h_ab * h_ab
+}

@@ -1,0 +1,25 @@
+//! The discrete pressure Poisson equation, seed eq. 23, as rows
+//! Σ_b B_ab (P_a − P_b) = (ρ̃_a − ρ0_a)/(ρ0_a Δt²) (eq. 24 corrected, DESIGN.md), with
+//!
+//! B_ab = −8 m_b/(ρ̃_a + ρ̃_b)² · (x_ab·∇_a W_ab)/(r_ab² + η²) ≥ 0.
+//!
+//! Row a times m_a is symmetric in (a, b): the row weights handed to the solver.
+
+use super::{Ctx, eta2};
+
+/// Fills B_ab for the entries of row `a`.
+pub fn coefficients(c: &Ctx, rho_t: &[f64], a: usize, row: std::ops::Range<usize>, out: &mut [f64]) {
+    let p = c.p;
+    for (o, k) in out.iter_mut().zip(row) {
+        let b = c.nl.indices[k] as usize;
+        let r2 = c.pairs.r2[k];
+        let s = rho_t[a] + rho_t[b];
+        *o = -8.0 * p.mass[b] / (s * s) * c.pairs.f[k] * r2 / (r2 + eta2(c.pairs.h[k]));
+    }
+}
+
+/// Right-hand side of row `a` (1/s²): compression (ρ̃ > ρ0) raises the pressure.
+#[inline]
+pub fn rhs(rho_t: f64, rho0: f64, dt: f64) -> f64 {
+    (rho_t - rho0) / (rho0 * dt * dt)
+}

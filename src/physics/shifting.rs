@@ -1,0 +1,65 @@
+//! Particle shifting for projection SPH, the Fickian form of Lind et al.
+//! (2012, J. Comput. Phys. 231:1499, eqs. 17–22):
+//!
+//! δr_a = −D ∇C_a,  D = A h_a²  (A ≤ 0.5 for stability; Lind et al. use 0.5),
+//! ∇C_a = Σ_b (m_b/ρ_b) (1 + R (W_ab/W(Δp))ⁿ) ∇_a W_ab,
+//!
+//! where the bracket is their anti-clumping term (R = 0.2, n = 4, Δp the
+//! initial particle spacing), which pushes apart the close pairs that a
+//! flow with hyperbolic points (Taylor–Green) lines up. The shift is capped
+//! at |δr_a| ≤ 0.1 h_a and the velocity is corrected to the shifted position
+//! by a first-order Taylor step u_a ← u_a + (δr_a·∇)u_a, with
+//! ∇u_a = Σ_b (m_b/ρ_b)(u_b − u_a) ⊗ ∇_a W_ab (Lind et al. 2012, eq. 27).
+//! Only fluid particles are shifted; walls count in ∇C.
+
+use super::Ctx;
+use crate::kernel;
+
+/// Parameters of the shift (case file `[shifting]`).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ShiftParams {
+    /// A in D = A h².
+    pub coefficient: f64,
+    /// R of the anti-clumping term.
+    pub clump_r: f64,
+    /// n of the anti-clumping term.
+    pub clump_n: i32,
+}
+
+/// The shift δr of fluid particle `a` and its Taylor-corrected velocity change.
+/// Returns [δx, δy, δu, δv].
+pub fn shift(c: &Ctx, sp: &ShiftParams, a: usize, row: std::ops::Range<usize>) -> [f64; 4] {
+    let p = c.p;
+    if !p.is_fluid(a) {
+        return [0.0; 4];
+    }
+    let h = p.h[a];
+    // Δp from the particle's own area m/ρ0 = Δp².
+    let w_dp = kernel::w((p.mass[a] / p.rho0[a]).sqrt(), h);
+    let (mut gx, mut gy) = (0.0, 0.0);
+    let (mut gux, mut guy, mut gvx, mut gvy) = (0.0, 0.0, 0.0, 0.0);
+    for k in row {
+        let b = c.nl.indices[k] as usize;
+        let vol = p.mass[b] / p.rho0[b];
+        let wx = c.pairs.f[k] * c.pairs.dx[k];
+        let wy = c.pairs.f[k] * c.pairs.dy[k];
+        let ratio = kernel::w(c.pairs.r2[k].sqrt(), c.pairs.h[k]) / w_dp;
+        let clump = 1.0 + sp.clump_r * ratio.powi(sp.clump_n);
+        gx += vol * clump * wx;
+        gy += vol * clump * wy;
+        let (du, dv) = (p.u[b] - p.u[a], p.v[b] - p.v[a]);
+        gux += vol * du * wx;
+        guy += vol * du * wy;
+        gvx += vol * dv * wx;
+        gvy += vol * dv * wy;
+    }
+    let d = sp.coefficient * h * h;
+    let (mut sx, mut sy) = (-d * gx, -d * gy);
+    let len = sx.hypot(sy);
+    let cap = 0.1 * h;
+    if len > cap {
+        sx *= cap / len;
+        sy *= cap / len;
+    }
+    [sx, sy, sx * gux + sy * guy, sx * gvx + sy * gvy]
+}

@@ -1,0 +1,37 @@
+//! Morris et al. (1997) viscous term, seed eq. 17:
+//!
+//! (1/ρ ∇·τ)_a = Σ_b m_b (μ_a + μ_b) u_ab (x_ab·∇_a W_ab) / (ρ_a ρ_b (r_ab² + η²)),
+//!
+//! with u_ab = u_a − u_b between fluid particles and, for a wall neighbour b,
+//! ρ = ρ0 (incompressible), and the ghost-velocity difference of eq. 29 (Morris's reading, DESIGN.md):
+//! u_ab = β (u_a − u_O), β = min(1.5, 1 + d_b/d_a) — see `boundary::walls`.
+
+use super::{Ctx, eta2};
+use crate::boundary::walls;
+use crate::particles::Kind;
+
+/// Viscous acceleration of fluid particle `a` (m/s²). Zero for walls.
+pub fn acceleration(c: &Ctx, beta_max: f64, a: usize, row: std::ops::Range<usize>) -> [f64; 2] {
+    let p = c.p;
+    if !p.is_fluid(a) {
+        return [0.0, 0.0];
+    }
+    let (mut ax, mut ay) = (0.0, 0.0);
+    for k in row {
+        let b = c.nl.indices[k] as usize;
+        let (ux, uy, mu_b) = if p.is_fluid(b) {
+            (p.u[a] - p.u[b], p.v[a] - p.v[b], p.mu[b])
+        } else {
+            debug_assert_eq!(p.kind_of(b), Kind::Wall);
+            let beta = walls::ghost_beta(p, b, c.pairs.dx[k], c.pairs.dy[k], beta_max);
+            // The ghost particle takes the fluid's viscosity (seed section V).
+            (beta * (p.u[a] - p.u[b]), beta * (p.v[a] - p.v[b]), p.mu[a])
+        };
+        let r2 = c.pairs.r2[k];
+        let xdotgrad = c.pairs.f[k] * r2; // x_ab·∇_a W_ab ≤ 0
+        let s = p.mass[b] * (p.mu[a] + mu_b) * xdotgrad / (p.rho0[a] * p.rho0[b] * (r2 + eta2(c.pairs.h[k])));
+        ax += s * ux;
+        ay += s * uy;
+    }
+    [ax, ay]
+}

@@ -1,0 +1,253 @@
+//! One time step of the projection scheme (seed section IV, DESIGN.md "One
+//! time step"): neighbours → prediction (eqs. 17–19) → provisional density
+//! (eq. 20) → pressure (eqs. 23–24, pluggable) → correction (eqs. 25–27) →
+//! shifting. Each phase is a `tracing` span.
+
+use crate::boundary::periodic;
+use crate::kernel;
+use crate::neighbours::{Domain, NeighbourError, NeighbourList, NeighbourSearch};
+use crate::pairs::{Pairs, gather};
+use crate::particles::{Kind, Particles};
+use crate::physics::body_force::BodyForce;
+use crate::physics::{Ctx, continuity, poisson, pressure_gradient, shifting, viscous};
+use rayon::prelude::*;
+use sphfsi_solvers::{PoissonOperator, PressureProblem, PressureSolver, SolveError, SolveStats};
+
+/// Physics settings that the step needs.
+#[derive(Clone, Debug, PartialEq)]
+pub struct StepSettings {
+    pub domain: Domain,
+    pub body_force: BodyForce,
+    /// Particle shifting (None: off).
+    pub shifting: Option<shifting::ShiftParams>,
+    /// Re-sort particles in Morton order every this many steps (0: never).
+    pub sort_every: u64,
+    /// Cap β_max of the ghost-velocity factor (eq. 29).
+    pub beta_max: f64,
+}
+
+/// Per-step scratch arrays (rebuilt each step; not state).
+#[derive(Default)]
+pub struct Scratch {
+    u_t: Vec<f64>,
+    v_t: Vec<f64>,
+    rho_t: Vec<f64>,
+    acc: Vec<[f64; 2]>,
+    drho: Vec<f64>,
+    coeff: Vec<f64>,
+    rhs: Vec<f64>,
+    dirichlet: Vec<bool>,
+    u_hat: Vec<[f64; 2]>,
+    shift: Vec<[f64; 4]>,
+}
+
+/// What one step reports.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct StepReport {
+    pub dt: f64,
+    pub pressure: SolveStats,
+    pub pairs: usize,
+}
+
+#[derive(Debug, thiserror::Error)]
+pub enum StepError {
+    #[error("step {step} (t = {t:.6e} s), phase `{phase}`: {field} of particle id {id} (kind {kind:?}) is non-finite")]
+    NonFinite { step: u64, t: f64, phase: &'static str, field: &'static str, id: u32, kind: Kind },
+    #[error("step {step}, phase `neighbours`: {source}")]
+    Neighbours { step: u64, source: NeighbourError },
+    #[error("step {step}, phase `pressure`: {source}")]
+    Pressure { step: u64, source: SolveError },
+}
+
+/// The engine state that persists across steps, minus the particles.
+pub struct Stepper {
+    pub settings: StepSettings,
+    pub solver: Box<dyn PressureSolver>,
+    search: NeighbourSearch,
+    nl: NeighbourList,
+    pairs: Pairs,
+    s: Scratch,
+}
+
+fn check_finite(
+    step: u64,
+    t: f64,
+    phase: &'static str,
+    p: &Particles,
+    fields: &[(&'static str, &[f64])],
+) -> Result<(), StepError> {
+    for (name, v) in fields {
+        if let Some(i) = v.iter().position(|x| !x.is_finite()) {
+            return Err(StepError::NonFinite { step, t, phase, field: name, id: p.id[i], kind: p.kind_of(i) });
+        }
+    }
+    Ok(())
+}
+
+impl Stepper {
+    pub fn new(settings: StepSettings, solver: Box<dyn PressureSolver>) -> Self {
+        Stepper {
+            settings,
+            solver,
+            search: NeighbourSearch::new(),
+            nl: NeighbourList::default(),
+            pairs: Pairs::default(),
+            s: Scratch::default(),
+        }
+    }
+
+    /// The neighbour list of the last step (positions at its start).
+    pub fn neighbour_list(&self) -> &NeighbourList {
+        &self.nl
+    }
+
+    /// Advances `p` from t to t + dt. `step` is the index of this step.
+    pub fn advance(&mut self, p: &mut Particles, t: f64, dt: f64, step: u64) -> Result<StepReport, StepError> {
+        let n = p.len();
+        let domain = self.settings.domain;
+
+        // 1. Neighbours on xⁿ (one search per step, DESIGN.md on eq. 27).
+        {
+            let _g = tracing::info_span!("neighbours").entered();
+            periodic::wrap_positions(&domain, &mut p.x, &mut p.y);
+            let se = self.settings.sort_every;
+            if se > 0 && step % se == 0 {
+                let perm = self
+                    .search
+                    .morton_permutation(&p.x, &p.y, &p.h, kernel::SUPPORT, &domain)
+                    .map_err(|source| StepError::Neighbours { step, source })?;
+                p.permute(&perm);
+            }
+            self.search
+                .build(&p.x, &p.y, &p.h, kernel::SUPPORT, &domain, &mut self.nl)
+                .map_err(|source| StepError::Neighbours { step, source })?;
+            self.pairs.compute(&self.nl, &p.x, &p.y, &p.h, &domain);
+        }
+        let s = &mut self.s;
+        s.u_t.resize(n, 0.0);
+        s.v_t.resize(n, 0.0);
+        s.rho_t.resize(n, 0.0);
+        s.acc.resize(n, [0.0; 2]);
+        s.drho.resize(n, 0.0);
+        s.rhs.resize(n, 0.0);
+        s.dirichlet.resize(n, false);
+        s.u_hat.resize(n, [0.0; 2]);
+
+        // 2. Prediction: viscous term (eq. 17, ghost velocities eq. 29) and body
+        //    force; provisional velocity (eq. 18). Walls keep their prescribed velocity.
+        {
+            let _g = tracing::info_span!("prediction").entered();
+            let c = Ctx { p, nl: &self.nl, pairs: &self.pairs };
+            let beta_max = self.settings.beta_max;
+            gather(&self.nl, &mut s.acc, |a, row| viscous::acceleration(&c, beta_max, a, row));
+            let g = self.settings.body_force.at(t);
+            for i in 0..n {
+                if p.is_fluid(i) {
+                    s.u_t[i] = p.u[i] + dt * (s.acc[i][0] + g[0]);
+                    s.v_t[i] = p.v[i] + dt * (s.acc[i][1] + g[1]);
+                } else {
+                    s.u_t[i] = p.u[i];
+                    s.v_t[i] = p.v[i];
+                }
+            }
+            check_finite(step, t, "prediction", p, &[("provisional u", &s.u_t), ("provisional v", &s.v_t)])?;
+        }
+
+        // 3. Provisional density from continuity with ũ (eq. 20); x̃ (eq. 19) is
+        //    only this predictor, evaluated on the neighbours of xⁿ.
+        {
+            let _g = tracing::info_span!("continuity").entered();
+            let c = Ctx { p, nl: &self.nl, pairs: &self.pairs };
+            let (u_t, v_t) = (&s.u_t, &s.v_t);
+            gather(&self.nl, &mut s.drho, |a, row| continuity::density_rate(&c, u_t, v_t, a, row));
+            for i in 0..n {
+                s.rho_t[i] = p.rho0[i] + dt * s.drho[i];
+            }
+            check_finite(step, t, "continuity", p, &[("provisional density", &s.rho_t)])?;
+        }
+
+        // 4. Pressure: eqs. 23–24 behind the solver trait.
+        let stats = {
+            let _g = tracing::info_span!("pressure").entered();
+            let c = Ctx { p, nl: &self.nl, pairs: &self.pairs };
+            s.coeff.resize(self.nl.indices.len(), 0.0);
+            let nl = &self.nl;
+            let rho_t = &s.rho_t;
+            // Split the coefficient array into rows and fill them in parallel.
+            let mut rows: Vec<&mut [f64]> = Vec::with_capacity(n);
+            let mut rest = &mut s.coeff[..];
+            for a in 0..n {
+                let len = (nl.offsets[a + 1] - nl.offsets[a]) as usize;
+                let (head, tail) = rest.split_at_mut(len);
+                rows.push(head);
+                rest = tail;
+            }
+            rows.par_iter_mut().enumerate().with_min_len(256).for_each(|(a, out)| {
+                let row = nl.offsets[a] as usize..nl.offsets[a + 1] as usize;
+                poisson::coefficients(&c, rho_t, a, row, out);
+            });
+            for i in 0..n {
+                s.rhs[i] = poisson::rhs(s.rho_t[i], p.rho0[i], dt);
+                s.dirichlet[i] = false;
+            }
+            let problem = PressureProblem {
+                op: PoissonOperator { offsets: &nl.offsets, indices: &nl.indices, coeff: &s.coeff },
+                rhs: &s.rhs,
+                dirichlet: &s.dirichlet,
+                weight: &p.mass,
+            };
+            let stats = self.solver.solve(&problem, &mut p.p).map_err(|source| StepError::Pressure { step, source })?;
+            check_finite(step, t, "pressure", p, &[("pressure", &p.p)])?;
+            stats
+        };
+
+        // 5. Correction: û (eq. 25), u^{n+1} = ũ + û (eq. 26), positions by the
+        //    central difference from xⁿ (eq. 27). The density field records
+        //    ρ0 + Δt dρ/dt(u^{n+1}) (eq. 20): the compression the corrected
+        //    velocity still carries, i.e. the divergence error of the projection.
+        {
+            let _g = tracing::info_span!("correction").entered();
+            let c = Ctx { p, nl: &self.nl, pairs: &self.pairs };
+            let (pr, rho_t) = (&p.p, &s.rho_t);
+            gather(&self.nl, &mut s.u_hat, |a, row| {
+                if c.p.is_fluid(a) {
+                    pressure_gradient::pressure_velocity(&c, pr, rho_t, dt, a, row)
+                } else {
+                    [0.0, 0.0]
+                }
+            });
+            for i in 0..n {
+                s.u_t[i] += s.u_hat[i][0];
+                s.v_t[i] += s.u_hat[i][1];
+            }
+            let (u1, v1) = (&s.u_t, &s.v_t);
+            gather(&self.nl, &mut s.drho, |a, row| continuity::density_rate(&c, u1, v1, a, row));
+            for i in 0..n {
+                p.x[i] += 0.5 * dt * (p.u[i] + s.u_t[i]);
+                p.y[i] += 0.5 * dt * (p.v[i] + s.v_t[i]);
+                p.u[i] = s.u_t[i];
+                p.v[i] = s.v_t[i];
+                p.rho[i] = p.rho0[i] + dt * s.drho[i];
+            }
+            check_finite(step, t, "correction", p, &[("u", &p.u), ("v", &p.v), ("x", &p.x), ("y", &p.y)])?;
+        }
+
+        // 6. Shifting (optional), on the geometry of this step.
+        if let Some(sp) = self.settings.shifting {
+            let _g = tracing::info_span!("shifting").entered();
+            s.shift.resize(n, [0.0; 4]);
+            let c = Ctx { p, nl: &self.nl, pairs: &self.pairs };
+            gather(&self.nl, &mut s.shift, |a, row| shifting::shift(&c, &sp, a, row));
+            for i in 0..n {
+                let d = s.shift[i];
+                p.x[i] += d[0];
+                p.y[i] += d[1];
+                p.u[i] += d[2];
+                p.v[i] += d[3];
+            }
+            check_finite(step, t, "shifting", p, &[("x", &p.x), ("y", &p.y)])?;
+        }
+        periodic::wrap_positions(&domain, &mut p.x, &mut p.y);
+        Ok(StepReport { dt, pressure: stats, pairs: self.nl.indices.len() })
+    }
+}

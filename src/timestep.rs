@@ -1,0 +1,81 @@
+//! Time-step limits (Morris et al. 1997, eqs. 9–11; Cummins & Rudman 1999):
+//! viscous Δt ≤ C_ν h²/ν (C_ν = 0.125), advective Δt ≤ C_u h/|u|max
+//! (C_u = 0.25), body force Δt ≤ C_f (h/|g|)^½ (C_f = 0.25), with h the
+//! smallest smoothing length and ν the largest kinematic viscosity.
+
+/// The coefficients of the three limits (case file `[time]`).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct DtCoefficients {
+    pub viscous: f64,
+    pub cfl: f64,
+    pub force: f64,
+}
+
+impl Default for DtCoefficients {
+    fn default() -> Self {
+        DtCoefficients { viscous: 0.125, cfl: 0.25, force: 0.25 }
+    }
+}
+
+/// The individual limits (s); `f64::INFINITY` where a limit does not apply.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct DtLimits {
+    pub viscous: f64,
+    pub advective: f64,
+    pub body_force: f64,
+}
+
+impl DtLimits {
+    pub fn new(c: &DtCoefficients, h_min: f64, nu_max: f64, speed_max: f64, force_max: f64) -> Self {
+        let lim = |num: f64, den: f64| if den > 0.0 { num / den } else { f64::INFINITY };
+        DtLimits {
+            viscous: lim(c.viscous * h_min * h_min, nu_max),
+            advective: lim(c.cfl * h_min, speed_max),
+            body_force: if force_max > 0.0 { c.force * (h_min / force_max).sqrt() } else { f64::INFINITY },
+        }
+    }
+    pub fn min(&self) -> f64 {
+        self.viscous.min(self.advective).min(self.body_force)
+    }
+    /// Name of the limit that binds.
+    pub fn binding(&self) -> &'static str {
+        let m = self.min();
+        if m == self.viscous {
+            "viscous"
+        } else if m == self.advective {
+            "advective (CFL)"
+        } else {
+            "body force"
+        }
+    }
+}
+
+impl std::fmt::Display for DtLimits {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        let show = |v: f64| {
+            if v.is_finite() { format!("{v:.4e} s") } else { "none".into() }
+        };
+        write!(
+            f,
+            "viscous {}, advective {}, body force {} -> {} binds",
+            show(self.viscous),
+            show(self.advective),
+            show(self.body_force),
+            self.binding()
+        )
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn morris_poiseuille_limit() {
+        // L = 1 mm, 40 across: h = 25 µm, ν = 1e-6: viscous limit 0.125 h²/ν = 7.8125e-5 s.
+        let l = DtLimits::new(&DtCoefficients::default(), 2.5e-5, 1e-6, 0.0, 1e-4);
+        assert!((l.viscous - 7.8125e-5).abs() < 1e-12);
+        assert_eq!(l.advective, f64::INFINITY);
+        assert_eq!(l.binding(), "viscous");
+    }
+}

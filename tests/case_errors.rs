@@ -1,0 +1,119 @@
+//! Bad case files give errors that name the file, the line and the key, and
+//! say what is expected; never a panic.
+
+use sphfsi::Simulation;
+
+const GOOD: &str = include_str!("../cases/poiseuille.toml");
+
+fn error_of(src: &str) -> String {
+    match sphfsi::case::parse(src, "bad.toml") {
+        Err(e) => e.to_string(),
+        Ok(c) => match Simulation::new(c, "bad.toml", src) {
+            Err(e) => e.to_string(),
+            Ok(_) => panic!("case was accepted:\n{src}"),
+        },
+    }
+}
+
+fn line_of(src: &str, needle: &str) -> usize {
+    src.lines().position(|l| l.contains(needle)).expect("needle in case") + 1
+}
+
+#[test]
+fn the_shipped_cases_are_valid() {
+    for f in ["poiseuille", "couette", "taylor_green"] {
+        let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join(format!("cases/{f}.toml"));
+        Simulation::from_file(&path).unwrap_or_else(|e| panic!("{f}: {e}"));
+    }
+}
+
+#[test]
+fn typo_in_a_key() {
+    let src = GOOD.replace("viscosity = 1.0e-3", "viscosty = 1.0e-3");
+    let e = error_of(&src);
+    assert!(e.starts_with("bad.toml"), "{e}");
+    assert!(e.contains("unknown field `viscosty`"), "{e}");
+    assert!(e.contains(&format!("line {}", line_of(&src, "viscosty"))), "{e}");
+}
+
+#[test]
+fn wrong_type() {
+    let src = GOOD.replace("dx = 2.5e-5", "dx = \"fine\"");
+    let e = error_of(&src);
+    assert!(e.contains("bad.toml") && e.contains("dx"), "{e}");
+    assert!(e.contains(&format!("line {}", line_of(&src, "dx = \"fine\""))), "{e}");
+    assert!(e.contains("invalid type: string \"fine\", expected f64"), "{e}");
+}
+
+#[test]
+fn negative_viscosity() {
+    let src = GOOD.replace("viscosity = 1.0e-3", "viscosity = -1.0e-3");
+    let e = error_of(&src);
+    let line = line_of(&src, "viscosity = -1.0e-3");
+    assert!(e.starts_with(&format!("bad.toml:{line}: `materials.water.viscosity`")), "{e}");
+    assert!(e.contains("expected a dynamic viscosity ≥ 0"), "{e}");
+}
+
+#[test]
+fn zero_spacing() {
+    let e = error_of(&GOOD.replace("dx = 2.5e-5", "dx = 0.0"));
+    assert!(e.contains("`particles.dx`") && e.contains("expected a positive number"), "{e}");
+}
+
+#[test]
+fn overlapping_blocks() {
+    // Move the bottom wall up into the fluid.
+    let src = GOOD.replace("y = [-7.5e-5, 0.0]", "y = [-5.0e-5, 2.5e-5]");
+    let e = error_of(&src);
+    assert!(e.contains("overlaps"), "{e}");
+    assert!(e.contains("wall[0]") && e.contains("fluid[0]"), "{e}");
+    assert!(e.contains(&format!("bad.toml:{}", line_of(&src, "y = [-5.0e-5, 2.5e-5]") - 1)), "{e}");
+}
+
+#[test]
+fn empty_fluid_region() {
+    let src = GOOD.replace("[[fluid]]", "[[fluid_disabled]]");
+    let e = error_of(&src);
+    assert!(e.contains("unknown field `fluid_disabled`"), "{e}");
+    // Without any fluid block at all:
+    let start = GOOD.find("[[fluid]]").unwrap();
+    let end = GOOD.find("[[wall]]").unwrap();
+    let src = format!("{}{}", &GOOD[..start], &GOOD[end..]);
+    let e = error_of(&src);
+    assert!(e.contains("no fluid block"), "{e}");
+}
+
+#[test]
+fn extent_not_a_multiple_of_dx() {
+    let e = error_of(&GOOD.replace("y = [0.0, 1.0e-3]", "y = [0.0, 1.01e-3]"));
+    assert!(e.contains("`fluid[0].y`") && e.contains("whole number"), "{e}");
+}
+
+#[test]
+fn time_step_above_the_stability_limit() {
+    let src = GOOD.replace("t_end = 1.0 ", "dt = 1.0e-3\nt_end = 1.0 ");
+    let e = error_of(&src);
+    assert!(e.contains("`time.dt`") && e.contains("above the stability limit"), "{e}");
+    assert!(e.contains("viscous"), "{e}");
+}
+
+#[test]
+fn wall_too_thin_for_the_kernel() {
+    let e = error_of(&GOOD.replace("y = [-7.5e-5, 0.0]", "y = [-5.0e-5, 0.0]"));
+    assert!(e.contains("2 layers") && e.contains("at least 3 layers"), "{e}");
+}
+
+#[test]
+fn unknown_material_and_bad_expression() {
+    let e = error_of(&GOOD.replacen("material = \"water\"", "material = \"oil\"", 1));
+    assert!(e.contains("`oil` is not defined"), "{e}");
+    let src = GOOD.replace("y = [0.0, 1.0e-3]", "y = [0.0, 1.0e-3]\nvelocity = [\"sin(x\", 0.0]");
+    let e = error_of(&src);
+    assert!(e.contains("`fluid[0].velocity`") && e.contains("missing `)`"), "{e}");
+}
+
+#[test]
+fn missing_file_names_the_path() {
+    let e = Simulation::from_file(std::path::Path::new("no/such/case.toml")).err().unwrap().to_string();
+    assert!(e.contains("no/such/case.toml"), "{e}");
+}

@@ -1,0 +1,50 @@
+//! Results do not depend on the thread count (bit for bit), and mass is
+//! conserved exactly.
+
+mod common;
+use sphfsi::particles::Particles;
+
+fn run_with_threads(threads: usize, src: &str, steps: usize) -> Particles {
+    let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
+    pool.install(|| {
+        let mut sim = common::build(src);
+        for _ in 0..steps {
+            let dt = sim.next_dt();
+            sim.step_once(dt).unwrap();
+        }
+        sim.particles
+    })
+}
+
+fn taylor_green_src() -> String {
+    std::fs::read_to_string(std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("cases/taylor_green.toml")).unwrap()
+}
+
+#[test]
+fn one_and_two_threads_agree_bit_for_bit() {
+    // Taylor–Green exercises shifting, sorting and the full pressure solve;
+    // the channel exercises walls and ghost velocities.
+    for src in [taylor_green_src(), common::channel_case(20, true, "")] {
+        let a = run_with_threads(1, &src, 60);
+        let b = run_with_threads(2, &src, 60);
+        for (k, (fa, fb)) in a.f64_fields().iter().zip(b.f64_fields()).enumerate() {
+            let same = fa.iter().zip(fb).all(|(x, y)| x.to_bits() == y.to_bits());
+            assert!(same, "field {} differs between 1 and 2 threads", sphfsi::particles::F64_FIELDS[k].name);
+        }
+        assert_eq!(a.u32_fields(), b.u32_fields());
+    }
+}
+
+#[test]
+fn mass_is_conserved_exactly() {
+    let src = taylor_green_src();
+    let mut sim = common::build(&src);
+    let m0 = sim.fluid_mass();
+    let n0 = sim.particles.len();
+    for _ in 0..50 {
+        let dt = sim.next_dt();
+        sim.step_once(dt).unwrap();
+    }
+    assert_eq!(sim.particles.len(), n0);
+    assert_eq!(sim.fluid_mass().to_bits(), m0.to_bits());
+}
