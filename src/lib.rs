@@ -6,10 +6,14 @@
 //! ghost-velocity extrapolation. See DESIGN.md in the project's shared folder
 //! and the README for the case-file format.
 
+pub mod analytic;
 pub mod boundary;
 pub mod case;
+pub mod checkpoint;
+pub mod compare;
 pub mod kernel;
 pub mod neighbours;
+pub mod output;
 pub mod pairs;
 pub mod particles;
 pub mod physics;

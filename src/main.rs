@@ -2,7 +2,7 @@
 
 use clap::{Parser, Subcommand};
 use sphfsi::case::model::SolverKind;
-use sphfsi::run::{RunOptions, run};
+use sphfsi::run::{RunOptions, RunSummary, resume, run};
 use sphfsi::timing::{PhaseTable, PhaseTimer};
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -39,7 +39,38 @@ enum Command {
         /// No progress bar or summary.
         #[arg(long)]
         quiet: bool,
+        /// Continue from this checkpoint (in its run folder, unless --out is given).
+        #[arg(long)]
+        restart: Option<PathBuf>,
     },
+    /// Continue a run folder from its newest valid checkpoint (also a finished run, with a later --t-end).
+    Resume {
+        /// The run folder (holds case.toml and checkpoints/).
+        out: PathBuf,
+        /// New end time (s).
+        #[arg(long)]
+        t_end: Option<f64>,
+        #[arg(long)]
+        threads: Option<usize>,
+        #[arg(long)]
+        quiet: bool,
+    },
+    /// Run a case once per pressure solver and tabulate accuracy, divergence error, iterations and speed.
+    Compare {
+        case: PathBuf,
+        /// Comma-separated solvers.
+        #[arg(long, value_enum, value_delimiter = ',', default_value = "jacobi,cg,wcsph")]
+        pressure: Vec<SolverKind>,
+        #[arg(long)]
+        t_end: Option<f64>,
+        /// Folder for compare.csv, compare.md and compare_history.csv (default runs/<case>-compare).
+        #[arg(long)]
+        out: Option<PathBuf>,
+        #[arg(long)]
+        threads: Option<usize>,
+    },
+    /// Print a checkpoint's header, case, time, step and particle counts, and validate it.
+    Inspect { checkpoint: PathBuf },
     /// Validate a case file and print what it builds, without running it.
     Check { case: PathBuf },
 }
@@ -51,29 +82,33 @@ fn main() -> ExitCode {
     let filter = tracing_subscriber::filter::Targets::new().with_default(tracing::Level::INFO);
     tracing_subscriber::registry().with(timer.with_filter(filter)).init();
     match cli.command {
-        Command::Run { case, out, t_end, threads, pressure, force, quiet } => {
-            if let Some(n) = threads
-                && let Err(e) = rayon::ThreadPoolBuilder::new().num_threads(n).build_global()
-            {
-                eprintln!("error: --threads {n}: {e}");
-                return ExitCode::FAILURE;
+        Command::Run { case, out, t_end, threads, pressure, force, quiet, restart } => {
+            if let Err(code) = set_threads(threads) {
+                return code;
             }
-            let opts = RunOptions { out, t_end, force, pressure, quiet };
-            match run(&case, &opts) {
-                Ok(s) => {
-                    if !quiet {
-                        println!(
-                            "done: t = {:.6e} s, {} steps, {} particles ({} fluid), {:.2} s wall, {:.3e} particle-steps/s, {:.1} pressure iterations/step",
-                            s.t,
-                            s.steps,
-                            s.particles,
-                            s.fluid_particles,
-                            s.wall_seconds,
-                            s.particle_steps_per_second,
-                            s.mean_pressure_iterations
-                        );
-                        println!("output in {}\n\ntime per phase:\n{}", s.out.display(), table.render());
-                    }
+            let opts = RunOptions { out, t_end, force, pressure, quiet, restart };
+            finish(run(&case, &opts), quiet, &table)
+        }
+        Command::Resume { out, t_end, threads, quiet } => {
+            if let Err(code) = set_threads(threads) {
+                return code;
+            }
+            let opts = RunOptions { t_end, quiet, ..Default::default() };
+            finish(resume(&out, &opts), quiet, &table)
+        }
+        Command::Inspect { checkpoint } => inspect(&checkpoint),
+        Command::Compare { case, pressure, t_end, out, threads } => {
+            if let Err(code) = set_threads(threads) {
+                return code;
+            }
+            let out = out.unwrap_or_else(|| sphfsi::compare::default_out(&case));
+            match sphfsi::compare::compare(&case, &pressure, t_end, &out, false) {
+                Ok(_) => {
+                    println!(
+                        "\nwritten: {}/compare.{{csv,md}}, compare_history.csv (plot: python3 tools/plot_compare.py {})",
+                        out.display(),
+                        out.display()
+                    );
                     ExitCode::SUCCESS
                 }
                 Err(e) => {
@@ -95,5 +130,79 @@ fn main() -> ExitCode {
                 ExitCode::FAILURE
             }
         },
+    }
+}
+
+fn set_threads(threads: Option<usize>) -> Result<(), ExitCode> {
+    if let Some(n) = threads
+        && let Err(e) = rayon::ThreadPoolBuilder::new().num_threads(n).build_global()
+    {
+        eprintln!("error: --threads {n}: {e}");
+        return Err(ExitCode::FAILURE);
+    }
+    Ok(())
+}
+
+/// Prints the summary of a run; exit code 130 when a signal stopped it.
+fn finish(result: anyhow::Result<RunSummary>, quiet: bool, table: &PhaseTable) -> ExitCode {
+    match result {
+        Ok(s) => {
+            if !quiet {
+                println!(
+                    "{}: t = {:.6e} s, step {} ({} this run), {} particles ({} fluid), {:.2} s wall, {:.3e} particle-steps/s, {:.1} pressure iterations/step",
+                    if s.interrupted { "interrupted" } else { "done" },
+                    s.t,
+                    s.steps,
+                    s.steps_this_run,
+                    s.particles,
+                    s.fluid_particles,
+                    s.wall_seconds,
+                    s.particle_steps_per_second,
+                    s.mean_pressure_iterations
+                );
+                if let Some(c) = &s.checkpoint {
+                    println!("checkpoint {}", c.display());
+                }
+                println!("output in {}\n\ntime per phase:\n{}", s.out.display(), table.render());
+            }
+            if s.interrupted { ExitCode::from(130) } else { ExitCode::SUCCESS }
+        }
+        Err(e) => {
+            eprintln!("error: {e:#}");
+            ExitCode::FAILURE
+        }
+    }
+}
+
+fn inspect(path: &std::path::Path) -> ExitCode {
+    use sphfsi_io::checkpoint as ck;
+    let h = match ck::inspect(path) {
+        Ok(h) => h,
+        Err(e) => {
+            eprintln!("error: {e}");
+            return ExitCode::FAILURE;
+        }
+    };
+    println!("{}", path.display());
+    println!("  format version {}, payload {} bytes, checksum {:016x}", h.format_version, h.payload_len, h.checksum);
+    println!("  t = {:.9e} s, step {}, case hash {:016x}", h.t, h.step, h.case_hash);
+    match ck::read(path) {
+        Ok(s) => {
+            let kinds = s.u32_array("kind").unwrap_or(&[]);
+            let fluid = kinds.iter().filter(|&&k| k == sphfsi::particles::Kind::Fluid as u32).count();
+            println!(
+                "  case `{}`: {} particles ({} fluid, {} other)",
+                s.case_name,
+                kinds.len(),
+                fluid,
+                kinds.len() - fluid
+            );
+            println!("  valid: checksum and archive verified");
+            ExitCode::SUCCESS
+        }
+        Err(e) => {
+            println!("  INVALID: {e}");
+            ExitCode::FAILURE
+        }
     }
 }

@@ -1,13 +1,21 @@
-//! `sphfsi run`: a case from start to end time, with diagnostics and probes
-//! written as CSV at the output cadence and a progress bar.
+//! `sphfsi run` and `sphfsi resume`: a case from start (or from a checkpoint)
+//! to its end time, with diagnostics, probes (CSV) and VTK frames at the
+//! output cadence, checkpoints at the checkpoint cadence, at the end and on
+//! SIGINT/SIGTERM, and a progress bar.
 
 use crate::case::model::SolverKind;
+use crate::checkpoint::{self as ck, RunProgress};
+use crate::output;
 use crate::probes;
 use crate::sim::Simulation;
 use anyhow::{Context, bail};
 use indicatif::{ProgressBar, ProgressStyle};
+use sphfsi_io::checkpoint as ckio;
 use sphfsi_io::csv::CsvWriter;
+use sphfsi_io::vtk::PvdSeries;
 use std::path::{Path, PathBuf};
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Instant;
 
 #[derive(Clone, Debug, Default)]
@@ -17,29 +25,40 @@ pub struct RunOptions {
     pub force: bool,
     pub pressure: Option<SolverKind>,
     pub quiet: bool,
+    /// Continue from this checkpoint (its run folder is the output folder unless `out` is given).
+    pub restart: Option<PathBuf>,
 }
 
 #[derive(Clone, Debug)]
 pub struct RunSummary {
     pub out: PathBuf,
     pub steps: u64,
+    pub steps_this_run: u64,
     pub particles: usize,
     pub fluid_particles: usize,
     pub wall_seconds: f64,
     pub particle_steps_per_second: f64,
     pub mean_pressure_iterations: f64,
     pub t: f64,
+    /// The checkpoint written at the end (or on a signal).
+    pub checkpoint: Option<PathBuf>,
+    /// The run stopped on SIGINT/SIGTERM before its end time.
+    pub interrupted: bool,
 }
 
-/// Output folder: `--out`, else `runs/<case file stem>`. An existing folder is
-/// refused unless `force`.
+/// Output folder of a new run: `--out`, else `runs/<case file stem>`. An
+/// existing folder is refused unless `force`.
 fn prepare_out(case_path: &Path, opts: &RunOptions) -> anyhow::Result<PathBuf> {
     let out = opts.out.clone().unwrap_or_else(|| {
         PathBuf::from("runs").join(case_path.file_stem().map(|s| s.to_os_string()).unwrap_or_else(|| "run".into()))
     });
     if out.exists() {
         if !opts.force {
-            bail!("output folder {} exists; choose another with --out or overwrite it with --force", out.display());
+            bail!(
+                "output folder {} exists; choose another with --out, overwrite it with --force, or continue it with `sphfsi resume {}`",
+                out.display(),
+                out.display()
+            );
         }
         std::fs::remove_dir_all(&out).with_context(|| format!("cannot clear {}", out.display()))?;
     }
@@ -47,57 +66,136 @@ fn prepare_out(case_path: &Path, opts: &RunOptions) -> anyhow::Result<PathBuf> {
     Ok(out)
 }
 
+/// The run folder a checkpoint belongs to (`OUT/checkpoints/checkpoint_….sphck`).
+fn run_folder_of(checkpoint: &Path) -> PathBuf {
+    checkpoint.parent().and_then(|d| d.parent()).map(Path::to_path_buf).unwrap_or_else(|| PathBuf::from("."))
+}
+
+/// `sphfsi run CASE [--restart CK]`.
 pub fn run(case_path: &Path, opts: &RunOptions) -> anyhow::Result<RunSummary> {
-    let mut sim = Simulation::from_file(case_path)?;
+    match &opts.restart {
+        None => {
+            let sim = Simulation::from_file(case_path)?;
+            let out = prepare_out(case_path, opts)?;
+            std::fs::copy(case_path, out.join("case.toml"))
+                .context("cannot copy the case file into the output folder")?;
+            drive(sim, RunProgress::default(), out, opts, true)
+        }
+        Some(ckp) => {
+            let snap = ckio::read(ckp)?;
+            let text = std::fs::read_to_string(case_path)
+                .with_context(|| format!("cannot read case file {}", case_path.display()))?;
+            let file = case_path.display().to_string();
+            let (sim, progress) = ck::restore(&snap, Some((&file, &text)))?;
+            let out = opts.out.clone().unwrap_or_else(|| run_folder_of(ckp));
+            std::fs::create_dir_all(&out)?;
+            report_changes(&snap, &sim, opts.quiet);
+            drive(sim, progress, out, opts, false)
+        }
+    }
+}
+
+/// `sphfsi resume OUTDIR`: continues from the newest valid checkpoint of a run folder.
+pub fn resume(out: &Path, opts: &RunOptions) -> anyhow::Result<RunSummary> {
+    let dir = out.join("checkpoints");
+    let rec = ckio::newest_valid(&dir)?;
+    for (path, e) in &rec.skipped {
+        eprintln!("skipping checkpoint {}: {e}", path.display());
+    }
+    let Some((path, snap)) = rec.newest else {
+        bail!("no valid checkpoint in {}", dir.display());
+    };
+    // The case as it is now in the run folder (t_end or cadence may have been edited).
+    let case_file = out.join("case.toml");
+    let text = std::fs::read_to_string(&case_file).unwrap_or_else(|_| snap.case_text.clone());
+    let file = case_file.display().to_string();
+    let (sim, progress) = ck::restore(&snap, Some((&file, &text)))?;
+    if !opts.quiet {
+        eprintln!("resuming from {} (t = {:.6e} s, step {})", path.display(), snap.t, snap.step);
+    }
+    report_changes(&snap, &sim, opts.quiet);
+    drive(sim, progress, out.to_path_buf(), opts, false)
+}
+
+fn report_changes(snap: &ckio::Snapshot, sim: &Simulation, quiet: bool) {
+    if quiet {
+        return;
+    }
+    if let Ok(old) = crate::case::parse(&snap.case_text, "<checkpoint>") {
+        let changes = ck::allowed_changes(&old, &sim.case);
+        if !changes.is_empty() {
+            eprintln!("case changed since the checkpoint: {}", changes.join("; "));
+        }
+    }
+}
+
+const DIAG_HEADER: [&str; 8] = [
+    "t",
+    "step",
+    "dt",
+    "max_speed",
+    "fluid_mass",
+    "max_density_error",
+    "pressure_iterations_mean",
+    "pressure_residual",
+];
+
+fn drive(
+    mut sim: Simulation,
+    mut progress: RunProgress,
+    out: PathBuf,
+    opts: &RunOptions,
+    fresh: bool,
+) -> anyhow::Result<RunSummary> {
     if let Some(k) = opts.pressure {
-        sim.set_solver(k);
+        sim.set_solver(k).map_err(|m| anyhow::anyhow!("--pressure {k:?}: {m}"))?;
     }
     let t_end = opts.t_end.unwrap_or(sim.case.time.t_end);
     if !(t_end.is_finite() && t_end > 0.0) {
         bail!("--t-end {t_end}: expected a positive time (s)");
     }
-    let out = prepare_out(case_path, opts)?;
-    std::fs::copy(case_path, out.join("case.toml")).context("cannot copy the case file into the output folder")?;
-
     let limits = sim.limits();
     let n = sim.particles.len();
     let nf = sim.particles.count(crate::particles::Kind::Fluid);
     if !opts.quiet {
         eprintln!(
-            "case {}: {} particles ({} fluid, {} wall), pressure solver {}",
-            case_path.display(),
+            "{} particles ({} fluid, {} wall), pressure solver {}, t = {:.6e} s -> {:.6e} s",
             n,
             nf,
             n - nf,
-            sim.stepper.solver.name()
+            sim.stepper.solver.name(),
+            sim.t,
+            t_end
         );
         match sim.fixed_dt {
             Some(dt) => eprintln!("time step fixed at {dt:.4e} s; limits: {limits}"),
             None => eprintln!("time step from the limits: {limits}"),
         }
     }
-
-    let mut diag = CsvWriter::create(
-        &out.join("diagnostics.csv"),
-        &[
-            "t",
-            "step",
-            "dt",
-            "max_speed",
-            "fluid_mass",
-            "max_density_error",
-            "pressure_iterations_mean",
-            "pressure_residual",
-        ],
-    )?;
+    // Outputs: new files for a fresh run, else trimmed to the restart time and appended.
+    let t0 = sim.t;
+    let open = |path: &Path, header: &[&str]| {
+        if fresh { CsvWriter::create(path, header) } else { CsvWriter::resume(path, header, t0) }
+    };
+    let mut diag = open(&out.join("diagnostics.csv"), &DIAG_HEADER)?;
     let domain = sim.stepper.settings.domain;
     let mut probe_files = Vec::new();
     for spec in &sim.case.probe {
-        let w = CsvWriter::create(&out.join(format!("probe_{}.csv", spec.name)), &["t", "x", "y", "u", "v", "p"])?;
+        let w = open(&out.join(format!("probe_{}.csv", spec.name)), &["t", "x", "y", "u", "v", "p"])?;
         probe_files.push((probes::points(spec), w));
     }
+    let vtk = sim.case.output.vtk;
+    let mut series = PvdSeries::open(&out, "particles")?;
+    if !fresh {
+        series.truncate_after(t0)?;
+    }
     let every = sim.case.output.every.unwrap_or(t_end);
-    let mut write_outputs = |sim: &Simulation, iters_since: f64| -> anyhow::Result<()> {
+    let ck_dir = out.join("checkpoints");
+    std::fs::create_dir_all(&ck_dir)?;
+    let ck_spec = sim.case.checkpoint;
+
+    let mut write_outputs = |sim: &Simulation, iters_mean: f64, k: u64| -> anyhow::Result<()> {
+        let _g = tracing::info_span!("output").entered();
         diag.row(&[
             sim.t,
             sim.step as f64,
@@ -105,7 +203,7 @@ pub fn run(case_path: &Path, opts: &RunOptions) -> anyhow::Result<RunSummary> {
             sim.max_speed(),
             sim.fluid_mass(),
             sim.density_error(),
-            iters_since,
+            iters_mean,
             sim.last.pressure.relative_residual,
         ])?;
         for (pts, w) in probe_files.iter_mut() {
@@ -113,9 +211,24 @@ pub fn run(case_path: &Path, opts: &RunOptions) -> anyhow::Result<RunSummary> {
                 w.row(&[sim.t, s.x, s.y, s.u, s.v, s.p])?;
             }
         }
+        if vtk {
+            output::write_frame(&out, &mut series, &sim.particles, sim.t, k)?;
+        }
         Ok(())
     };
-    write_outputs(&sim, 0.0)?;
+    let write_checkpoint = |sim: &Simulation, progress: &RunProgress| -> anyhow::Result<PathBuf> {
+        let _g = tracing::info_span!("checkpoint").entered();
+        Ok(ckio::write(&ck_dir, &ck::snapshot(sim, progress), ck_spec.keep)?)
+    };
+    if fresh {
+        write_outputs(&sim, 0.0, 0)?;
+        progress.next_output = 1;
+    }
+
+    let stop = Arc::new(AtomicBool::new(false));
+    for sig in [signal_hook::consts::SIGINT, signal_hook::consts::SIGTERM] {
+        signal_hook::flag::register(sig, Arc::clone(&stop)).context("cannot install the signal handler")?;
+    }
 
     let bar = if opts.quiet { ProgressBar::hidden() } else { ProgressBar::new(1000) };
     bar.set_style(
@@ -123,44 +236,83 @@ pub fn run(case_path: &Path, opts: &RunOptions) -> anyhow::Result<RunSummary> {
             .unwrap_or_else(|_| ProgressStyle::default_bar()),
     );
     let started = Instant::now();
-    let mut k = 1u64;
-    let mut last_iters = sim.pressure_iterations;
-    let mut last_step = sim.step;
-    loop {
+    let step0 = sim.step;
+    let mut last_ck_time = Instant::now();
+    let mut last_checkpoint = None;
+    let mut interrupted = false;
+    while sim.t < t_end {
+        let k = progress.next_output;
         let mut target = (k as f64 * every).min(t_end);
         if t_end - target <= 1e-9 * every {
             target = t_end;
         }
-        let res = sim.advance_to(target, |s| {
-            if s.step % 16 == 0 {
-                let rate = s.step as f64 / started.elapsed().as_secs_f64().max(1e-9);
-                bar.set_position((1000.0 * s.t / t_end) as u64);
-                bar.set_message(format!("{:.4e} s of {t_end:.4e} s, step {}, {rate:.0} steps/s", s.t, s.step));
-            }
-        });
-        if let Err(e) = res {
+        // Step to the next output time, checkpointing at the cadence; stop on a signal.
+        let mut ck_error = None;
+        let res = {
+            let prog = progress;
+            sim.advance_until(target, |s| {
+                if s.step % 16 == 0 {
+                    let rate = (s.step - step0) as f64 / started.elapsed().as_secs_f64().max(1e-9);
+                    bar.set_position((1000.0 * s.t / t_end) as u64);
+                    bar.set_message(format!("{:.4e} s of {t_end:.4e} s, step {}, {rate:.0} steps/s", s.t, s.step));
+                }
+                let by_steps = ck_spec.every_steps > 0 && s.step % ck_spec.every_steps == 0;
+                let by_time =
+                    ck_spec.every_seconds > 0.0 && last_ck_time.elapsed().as_secs_f64() >= ck_spec.every_seconds;
+                if by_steps || by_time {
+                    match write_checkpoint(s, &prog) {
+                        Ok(p) => last_checkpoint = Some(p),
+                        Err(e) => ck_error = Some(e),
+                    }
+                    last_ck_time = Instant::now();
+                }
+                !stop.load(Ordering::Relaxed) && ck_error.is_none()
+            })
+        };
+        if let Some(e) = ck_error {
             bar.abandon();
-            bail!("run stopped: {e}. Outputs up to t = {:.6e} s are in {}", sim.t, out.display());
+            return Err(e.context(format!("writing a checkpoint at step {}", sim.step)));
         }
-        let steps = (sim.step - last_step).max(1) as f64;
-        write_outputs(&sim, (sim.pressure_iterations - last_iters) as f64 / steps)?;
-        last_iters = sim.pressure_iterations;
-        last_step = sim.step;
-        if target >= t_end {
-            break;
+        match res {
+            Err(e) => {
+                bar.abandon();
+                let kept = last_checkpoint
+                    .as_ref()
+                    .map(|p| format!("; the last good checkpoint is {}", p.display()))
+                    .unwrap_or_default();
+                bail!("run stopped: {e}. Outputs up to t = {:.6e} s are in {}{kept}", sim.t, out.display());
+            }
+            Ok(false) => {
+                interrupted = true;
+                break;
+            }
+            Ok(true) => {}
         }
-        k += 1;
+        let steps = (sim.step - progress.step_at_output).max(1) as f64;
+        let mean = (sim.pressure_iterations - progress.iters_at_output) as f64 / steps;
+        write_outputs(&sim, mean, k)?;
+        progress =
+            RunProgress { next_output: k + 1, iters_at_output: sim.pressure_iterations, step_at_output: sim.step };
     }
     bar.finish_and_clear();
+    // Always leave a checkpoint: at the end, or where a signal stopped the run.
+    let path = write_checkpoint(&sim, &progress)?;
+    if interrupted && !opts.quiet {
+        eprintln!("interrupted at t = {:.6e} s, step {}; checkpoint {}", sim.t, sim.step, path.display());
+    }
     let wall = started.elapsed().as_secs_f64();
+    let steps_this_run = sim.step - step0;
     Ok(RunSummary {
         out,
         steps: sim.step,
+        steps_this_run,
         particles: n,
         fluid_particles: nf,
         wall_seconds: wall,
-        particle_steps_per_second: n as f64 * sim.step as f64 / wall.max(1e-12),
+        particle_steps_per_second: n as f64 * steps_this_run as f64 / wall.max(1e-12),
         mean_pressure_iterations: sim.pressure_iterations as f64 / sim.step.max(1) as f64,
         t: sim.t,
+        checkpoint: Some(path),
+        interrupted,
     })
 }

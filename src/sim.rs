@@ -1,10 +1,14 @@
 //! A simulation: the particles, the stepper, the clock, and the time-step rule.
 
-use crate::case::{self, CaseFile, build, model::SolverKind};
+use crate::case::model::{CgMethodSpec, EosSpec, SolverKind};
+use crate::case::{self, CaseFile, build};
 use crate::particles::{Kind, Particles};
 use crate::step::{StepError, StepReport, StepSettings, Stepper};
 use crate::timestep::{DtCoefficients, DtLimits};
-use sphfsi_solvers::{Jacobi, JacobiSettings, PressureSolver};
+use sphfsi_solvers::{
+    CgMethod, CgSettings, ConjugateGradient, EosKind, EquationOfState, Jacobi, JacobiSettings, PressureSolver,
+    WeaklyCompressible,
+};
 
 #[derive(Debug, thiserror::Error)]
 pub enum SetupError {
@@ -12,10 +16,14 @@ pub enum SetupError {
     Case(#[from] case::CaseError),
     #[error("{file}: {source}")]
     Wall { file: String, source: build::WallNormalError },
+    #[error("{file}: [pressure]: {message}")]
+    Solver { file: String, message: String },
 }
 
 pub struct Simulation {
     pub case: CaseFile,
+    /// The case file as read (checkpoints carry it and its hash).
+    pub case_text: String,
     pub particles: Particles,
     pub stepper: Stepper,
     /// Simulated time (s).
@@ -32,9 +40,10 @@ pub struct Simulation {
     pub last: StepReport,
 }
 
-/// The solver a case asks for (or the CLI overrides).
-pub fn make_solver(case: &CaseFile, kind: SolverKind) -> Box<dyn PressureSolver> {
-    match kind {
+/// The solver a case asks for (or the CLI overrides). Fails only for a
+/// weakly compressible step without a sound speed.
+pub fn make_solver(case: &CaseFile, kind: SolverKind) -> Result<Box<dyn PressureSolver>, String> {
+    Ok(match kind {
         SolverKind::Jacobi => {
             let j = case.pressure.jacobi;
             Box::new(Jacobi::new(JacobiSettings {
@@ -45,7 +54,29 @@ pub fn make_solver(case: &CaseFile, kind: SolverKind) -> Box<dyn PressureSolver>
                 warm_start: j.warm_start,
             }))
         }
-    }
+        SolverKind::Cg => {
+            let c = case.pressure.cg;
+            Box::new(ConjugateGradient::new(CgSettings {
+                tolerance: c.tolerance,
+                max_iterations: c.max_iterations,
+                warm_start: c.warm_start,
+                method: match c.method {
+                    CgMethodSpec::Pcg => CgMethod::Pcg,
+                    CgMethodSpec::FaerCg => CgMethod::FaerCg,
+                    CgMethodSpec::Cholesky => CgMethod::Cholesky,
+                },
+            }))
+        }
+        SolverKind::Wcsph => {
+            let w = case.pressure.wcsph;
+            let kind = match w.eos {
+                EosSpec::Linear => EosKind::Linear,
+                EosSpec::Tait => EosKind::Tait { gamma: w.gamma.unwrap_or(7.0) },
+            };
+            let sound_speed = case::load::sound_speed(case)?;
+            Box::new(WeaklyCompressible { eos: EquationOfState { sound_speed, kind, delta: w.delta.unwrap_or(0.1) } })
+        }
+    })
 }
 
 fn max_speed(p: &Particles) -> f64 {
@@ -68,7 +99,8 @@ impl Simulation {
             sort_every: case.output.sort_every,
             beta_max: case.walls.beta_max,
         };
-        let solver = make_solver(&case, case.pressure.solver);
+        let solver = make_solver(&case, case.pressure.solver)
+            .map_err(|m| SetupError::Solver { file: file.to_string(), message: m })?;
         let t = case.time;
         let speed_hint = t.max_speed.unwrap_or(0.0).max(max_speed(&particles));
         let sim = Simulation {
@@ -82,6 +114,7 @@ impl Simulation {
             pressure_iterations: 0,
             last: StepReport::default(),
             case,
+            case_text: src.to_string(),
         };
         if let Some(dt) = sim.fixed_dt {
             let lim = sim.limits();
@@ -106,8 +139,9 @@ impl Simulation {
     }
 
     /// Replaces the pressure solver (CLI `--pressure`).
-    pub fn set_solver(&mut self, kind: SolverKind) {
-        self.stepper.solver = make_solver(&self.case, kind);
+    pub fn set_solver(&mut self, kind: SolverKind) -> Result<(), String> {
+        self.stepper.solver = make_solver(&self.case, kind)?;
+        Ok(())
     }
 
     /// The stability limits at the current state.
@@ -116,7 +150,8 @@ impl Simulation {
         let h_min = p.h.iter().copied().fold(f64::INFINITY, f64::min);
         let nu_max = (0..p.len()).filter(|&i| p.is_fluid(i)).map(|i| p.mu[i] / p.rho0[i]).fold(0.0, f64::max);
         let speed = max_speed(p).max(self.speed_hint);
-        DtLimits::new(&self.dt_coefficients, h_min, nu_max, speed, self.stepper.settings.body_force.max_abs())
+        let c0 = self.stepper.solver.equation_of_state().map(|e| e.sound_speed).unwrap_or(0.0);
+        DtLimits::new(&self.dt_coefficients, h_min, nu_max, speed, self.stepper.settings.body_force.max_abs(), c0)
     }
 
     /// The step the rule gives now.
@@ -136,14 +171,29 @@ impl Simulation {
 
     /// Steps until `t_target`, shortening the last step to land on it.
     pub fn advance_to(&mut self, t_target: f64, mut on_step: impl FnMut(&Simulation)) -> Result<(), StepError> {
+        self.advance_until(t_target, |s| {
+            on_step(s);
+            true
+        })
+        .map(|_| ())
+    }
+
+    /// As [`Simulation::advance_to`], but `on_step` may stop early by returning
+    /// false; returns whether `t_target` was reached.
+    pub fn advance_until(
+        &mut self,
+        t_target: f64,
+        mut on_step: impl FnMut(&Simulation) -> bool,
+    ) -> Result<bool, StepError> {
         loop {
             let remaining = t_target - self.t;
             let dt = self.next_dt();
             if remaining <= 1e-9 * dt {
-                return Ok(());
+                return Ok(true);
             }
             // Avoid a tiny last step: split the last two evenly.
-            let dt = if remaining <= dt {
+            // (A last step up to 1e-6 longer than dt absorbs the round-off of t.)
+            let dt = if remaining <= dt * (1.0 + 1e-6) {
                 remaining
             } else if remaining < 2.0 * dt {
                 0.5 * remaining
@@ -151,7 +201,9 @@ impl Simulation {
                 dt
             };
             self.step_once(dt)?;
-            on_step(self);
+            if !on_step(self) {
+                return Ok(false);
+            }
         }
     }
 

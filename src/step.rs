@@ -3,13 +3,16 @@
 //! (eq. 20) → pressure (eqs. 23–24, pluggable) → correction (eqs. 25–27) →
 //! shifting. Each phase is a `tracing` span.
 
+// The per-particle updates below touch several arrays at one index: index loops read best.
+#![allow(clippy::needless_range_loop)]
+
 use crate::boundary::periodic;
 use crate::kernel;
 use crate::neighbours::{Domain, NeighbourError, NeighbourList, NeighbourSearch};
 use crate::pairs::{Pairs, gather};
 use crate::particles::{Kind, Particles};
 use crate::physics::body_force::BodyForce;
-use crate::physics::{Ctx, continuity, poisson, pressure_gradient, shifting, viscous};
+use crate::physics::{Ctx, continuity, density_diffusion, poisson, pressure_gradient, shifting, viscous};
 use rayon::prelude::*;
 use sphfsi_solvers::{PoissonOperator, PressureProblem, PressureSolver, SolveError, SolveStats};
 
@@ -34,6 +37,7 @@ pub struct Scratch {
     rho_t: Vec<f64>,
     acc: Vec<[f64; 2]>,
     drho: Vec<f64>,
+    diffusion: Vec<f64>,
     coeff: Vec<f64>,
     rhs: Vec<f64>,
     dirichlet: Vec<bool>,
@@ -154,20 +158,38 @@ impl Stepper {
         }
 
         // 3. Provisional density from continuity with ũ (eq. 20); x̃ (eq. 19) is
-        //    only this predictor, evaluated on the neighbours of xⁿ.
+        //    only this predictor, evaluated on the neighbours of xⁿ. Projection:
+        //    from ρ0 (the step starts uncompressed). Weakly compressible: from the
+        //    carried ρⁿ, plus δ-SPH density diffusion.
+        let eos = self.solver.equation_of_state();
         {
             let _g = tracing::info_span!("continuity").entered();
             let c = Ctx { p, nl: &self.nl, pairs: &self.pairs };
             let (u_t, v_t) = (&s.u_t, &s.v_t);
-            gather(&self.nl, &mut s.drho, |a, row| continuity::density_rate(&c, u_t, v_t, a, row));
+            let base = if eos.is_some() { &p.rho } else { &p.rho0 };
+            gather(&self.nl, &mut s.drho, |a, row| continuity::density_rate(&c, base, u_t, v_t, a, row));
+            s.diffusion.resize(n, 0.0);
+            match eos {
+                Some(e) => gather(&self.nl, &mut s.diffusion, |a, row| {
+                    density_diffusion::rate(&c, &p.rho, e.delta, e.sound_speed, a, row)
+                }),
+                None => s.diffusion.fill(0.0),
+            }
             for i in 0..n {
-                s.rho_t[i] = p.rho0[i] + dt * s.drho[i];
+                s.rho_t[i] = base[i] + dt * (s.drho[i] + s.diffusion[i]);
             }
             check_finite(step, t, "continuity", p, &[("provisional density", &s.rho_t)])?;
         }
 
-        // 4. Pressure: eqs. 23–24 behind the solver trait.
-        let stats = {
+        // 4. Pressure: eqs. 23–24 behind the solver trait, or the equation of state.
+        let stats = if let Some(e) = eos {
+            let _g = tracing::info_span!("pressure").entered();
+            for i in 0..n {
+                p.p[i] = e.pressure(s.rho_t[i], p.rho0[i]);
+            }
+            check_finite(step, t, "pressure", p, &[("pressure", &p.p)])?;
+            SolveStats { iterations: 0, relative_residual: 0.0, converged: true }
+        } else {
             let _g = tracing::info_span!("pressure").entered();
             let c = Ctx { p, nl: &self.nl, pairs: &self.pairs };
             s.coeff.resize(self.nl.indices.len(), 0.0);
@@ -221,13 +243,15 @@ impl Stepper {
                 s.v_t[i] += s.u_hat[i][1];
             }
             let (u1, v1) = (&s.u_t, &s.v_t);
-            gather(&self.nl, &mut s.drho, |a, row| continuity::density_rate(&c, u1, v1, a, row));
+            let base = if eos.is_some() { &p.rho } else { &p.rho0 };
+            gather(&self.nl, &mut s.drho, |a, row| continuity::density_rate(&c, base, u1, v1, a, row));
             for i in 0..n {
                 p.x[i] += 0.5 * dt * (p.u[i] + s.u_t[i]);
                 p.y[i] += 0.5 * dt * (p.v[i] + s.v_t[i]);
                 p.u[i] = s.u_t[i];
                 p.v[i] = s.v_t[i];
-                p.rho[i] = p.rho0[i] + dt * s.drho[i];
+                let base = if eos.is_some() { p.rho[i] } else { p.rho0[i] };
+                p.rho[i] = base + dt * (s.drho[i] + s.diffusion[i]);
             }
             check_finite(step, t, "correction", p, &[("u", &p.u), ("v", &p.v), ("x", &p.x), ("y", &p.y)])?;
         }

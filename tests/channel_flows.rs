@@ -74,3 +74,16 @@ fn channel_convergence_20_40_80() {
         }
     }
 }
+
+/// The weakly compressible step (c0 = 10 V0, linear EOS, δ = 0.1) on the same channels.
+const WCSPH: &str = "[pressure]\nsolver = \"wcsph\"\n[pressure.wcsph]\nsound_speed = 1.25e-4\n";
+
+#[test]
+fn wcsph_channels_40_across() {
+    for couette_flow in [false, true] {
+        let e = channel_errors(40, couette_flow, &TAUS, WCSPH);
+        for (tau, e) in TAUS.iter().zip(&e) {
+            assert!(*e <= 0.01, "wcsph, couette={couette_flow}, 40 across, tau = {tau}: Linf/V0 = {e} > 1 %");
+        }
+    }
+}

@@ -30,6 +30,33 @@ impl CsvWriter {
         Ok(w)
     }
 
+    /// Reopens an existing file of a run being resumed: keeps the header and
+    /// the rows whose first column is ≤ `t_max` (rows written after the
+    /// checkpoint the run restarts from are dropped, so none is duplicated),
+    /// rewrites the file atomically and appends from there. A missing file is
+    /// created as by [`CsvWriter::create`].
+    pub fn resume(path: &Path, header: &[&str], t_max: f64) -> Result<Self, CsvError> {
+        let io = |source| CsvError::Io { path: path.display().to_string(), source };
+        let text = match std::fs::read_to_string(path) {
+            Ok(t) => t,
+            Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Self::create(path, header),
+            Err(e) => return Err(io(e)),
+        };
+        let mut kept = format!("{}\n", header.join(","));
+        for line in text.lines().skip(1) {
+            let first = line.split(',').next().and_then(|v| v.parse::<f64>().ok());
+            if first.is_some_and(|t| t <= t_max) {
+                kept.push_str(line);
+                kept.push('\n');
+            }
+        }
+        let tmp = path.with_extension("csv.tmp");
+        std::fs::write(&tmp, kept).map_err(io)?;
+        std::fs::rename(&tmp, path).map_err(io)?;
+        let f = std::fs::OpenOptions::new().append(true).open(path).map_err(io)?;
+        Ok(CsvWriter { path: path.to_path_buf(), out: BufWriter::new(f), columns: header.len() })
+    }
+
     /// Writes one row of numbers (shortest round-trip representation) and flushes.
     pub fn row(&mut self, values: &[f64]) -> Result<(), CsvError> {
         if values.len() != self.columns {
@@ -62,5 +89,12 @@ mod tests {
         assert_eq!(s, "t,u\n5e-1,-1.25e-5\n");
         let back: Vec<f64> = s.lines().nth(1).unwrap().split(',').map(|x| x.parse().unwrap()).collect();
         assert_eq!(back, vec![0.5, -1.25e-5]);
+        w.row(&[0.75, 1.0]).unwrap();
+        w.row(&[1.0, 2.0]).unwrap();
+        drop(w);
+        // Resuming from t = 0.75 drops the row at t = 1 and appends after 0.75.
+        let mut w = CsvWriter::resume(&p, &["t", "u"], 0.75).unwrap();
+        w.row(&[1.0, 3.0]).unwrap();
+        assert_eq!(std::fs::read_to_string(&p).unwrap(), "t,u\n5e-1,-1.25e-5\n7.5e-1,1e0\n1e0,3e0\n");
     }
 }

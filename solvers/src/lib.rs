@@ -6,10 +6,14 @@
 //! free surface, outlet) and the row weights that make the operator symmetric
 //! (the particle masses, DESIGN.md). It knows nothing of particles.
 
+pub mod cg;
 pub mod jacobi;
 mod reduce;
+pub mod wcsph;
 
+pub use cg::{CgMethod, CgReport, CgSettings, ConjugateGradient};
 pub use jacobi::{Jacobi, JacobiSettings};
+pub use wcsph::{EosKind, EquationOfState, WeaklyCompressible};
 
 /// The Poisson operator `(A P)_a = Σ_b B_ab (P_a − P_b)` in CSR form.
 #[derive(Clone, Copy, Debug)]
@@ -73,6 +77,12 @@ pub enum SolveError {
 /// particles) and the solution on exit.
 pub trait PressureSolver: Send {
     fn name(&self) -> &'static str;
+    /// A weakly compressible step returns its equation of state: the engine
+    /// then carries the density by continuity and sets P = EOS(ρ̃) instead of
+    /// calling [`PressureSolver::solve`]. Projection solvers return `None`.
+    fn equation_of_state(&self) -> Option<EquationOfState> {
+        None
+    }
     fn solve(&mut self, problem: &PressureProblem, p: &mut [f64]) -> Result<SolveStats, SolveError>;
 }
 

@@ -276,6 +276,25 @@ impl Validator<'_> {
                 "expected max_iterations ≥ max(1, min_iterations)",
             ));
         }
+        self.positive(top("pressure.cg"), "tolerance", case.pressure.cg.tolerance, "relative residual")?;
+        if case.pressure.cg.max_iterations == 0 {
+            return Err(self.err(top("pressure.cg"), "max_iterations", "expected at least 1"));
+        }
+        let w = &case.pressure.wcsph;
+        if let Some(c) = w.sound_speed {
+            self.positive(top("pressure.wcsph"), "sound_speed", c, "m/s")?;
+        }
+        if let Some(g) = w.gamma {
+            self.positive(top("pressure.wcsph"), "gamma", g, "Tait exponent")?;
+        }
+        if let Some(d) = w.delta
+            && !(d.is_finite() && d >= 0.0)
+        {
+            return Err(self.err(top("pressure.wcsph"), "delta", "expected a number ≥ 0"));
+        }
+        if case.pressure.solver == SolverKind::Wcsph {
+            sound_speed(case).map_err(|m| self.err(top("pressure.wcsph"), "sound_speed", m))?;
+        }
         if let Some(s) = case.shifting {
             if !(s.coefficient.is_finite() && (0.0..=0.5).contains(&s.coefficient)) {
                 return Err(self.err(
@@ -290,6 +309,13 @@ impl Validator<'_> {
             if !(1..=8).contains(&s.clump_n) {
                 return Err(self.err(top("shifting"), "clump_n", "expected an integer from 1 to 8"));
             }
+        }
+        let ck = &case.checkpoint;
+        if !(ck.every_seconds.is_finite() && ck.every_seconds >= 0.0) {
+            return Err(self.err(top("checkpoint"), "every_seconds", "expected a number of seconds ≥ 0 (0: off)"));
+        }
+        if ck.keep == 0 {
+            return Err(self.err(top("checkpoint"), "keep", "expected at least 1"));
         }
         if let Some(e) = case.output.every {
             self.positive(top("output"), "every", e, "s")?;
@@ -308,6 +334,16 @@ impl Validator<'_> {
             }
         }
         Ok(())
+    }
+}
+
+/// The sound speed of the weakly compressible step: `[pressure.wcsph]
+/// sound_speed`, else 10 × `[time] max_speed`.
+pub fn sound_speed(case: &CaseFile) -> Result<f64, String> {
+    match (case.pressure.wcsph.sound_speed, case.time.max_speed) {
+        (Some(c), _) => Ok(c),
+        (None, Some(u)) => Ok(10.0 * u),
+        (None, None) => Err("the weakly compressible solver needs a sound speed (m/s): set it here, or set [time] max_speed to take 10 × that".into()),
     }
 }
 

@@ -29,7 +29,12 @@ pub struct CaseFile {
     #[serde(default)]
     pub output: OutputSpec,
     #[serde(default)]
+    pub checkpoint: CheckpointSpec,
+    #[serde(default)]
     pub probe: Vec<ProbeSpec>,
+    /// The analytic solution of the case, if it has one (validation, `compare`).
+    #[serde(default)]
+    pub analytic: Option<crate::analytic::AnalyticSpec>,
 }
 
 #[derive(Clone, Debug, Default, Deserialize, PartialEq)]
@@ -208,8 +213,13 @@ fn c_force() -> f64 {
 #[derive(Clone, Copy, Debug, Default, Deserialize, PartialEq, Eq, clap::ValueEnum)]
 #[serde(rename_all = "kebab-case")]
 pub enum SolverKind {
+    /// Explicit Jacobi iteration of the PPE (seed eq. 24).
     #[default]
     Jacobi,
+    /// The PPE assembled (faer sparse, m-symmetrised) and solved by conjugate gradients.
+    Cg,
+    /// Weakly compressible: equation of state, no PPE.
+    Wcsph,
 }
 
 #[derive(Clone, Copy, Debug, Default, Deserialize, PartialEq)]
@@ -219,6 +229,72 @@ pub struct PressureSpec {
     pub solver: SolverKind,
     #[serde(default)]
     pub jacobi: JacobiSpec,
+    #[serde(default)]
+    pub cg: CgSpec,
+    #[serde(default)]
+    pub wcsph: WcsphSpec,
+}
+
+/// The algorithm of `[pressure.cg]`.
+#[derive(Clone, Copy, Debug, Default, Deserialize, PartialEq, Eq)]
+#[serde(rename_all = "kebab-case")]
+pub enum CgMethodSpec {
+    /// Jacobi-preconditioned CG (ours, parallel, deterministic).
+    #[default]
+    Pcg,
+    /// faer's CG (sequential), for cross-checks.
+    FaerCg,
+    /// faer's sparse Cholesky, direct.
+    Cholesky,
+}
+
+#[derive(Clone, Copy, Debug, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct CgSpec {
+    /// Relative residual of the symmetrised system (1e-8).
+    #[serde(default = "cg_tol")]
+    pub tolerance: f64,
+    #[serde(default = "cg_max")]
+    pub max_iterations: u32,
+    #[serde(default = "yes")]
+    pub warm_start: bool,
+    #[serde(default)]
+    pub method: CgMethodSpec,
+}
+
+impl Default for CgSpec {
+    fn default() -> Self {
+        CgSpec { tolerance: cg_tol(), max_iterations: cg_max(), warm_start: true, method: CgMethodSpec::Pcg }
+    }
+}
+
+fn cg_tol() -> f64 {
+    1e-8
+}
+fn cg_max() -> u32 {
+    5000
+}
+
+/// The equation of state of `[pressure.wcsph]`.
+#[derive(Clone, Copy, Debug, Default, Deserialize, PartialEq, Eq)]
+#[serde(rename_all = "kebab-case")]
+pub enum EosSpec {
+    #[default]
+    Linear,
+    Tait,
+}
+
+#[derive(Clone, Copy, Debug, Default, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct WcsphSpec {
+    /// Sound speed c0 (m/s); default 10 × `[time] max_speed`.
+    pub sound_speed: Option<f64>,
+    #[serde(default)]
+    pub eos: EosSpec,
+    /// γ of the Tait equation (7).
+    pub gamma: Option<f64>,
+    /// δ of the δ-SPH density diffusion (0.1).
+    pub delta: Option<f64>,
 }
 
 #[derive(Clone, Copy, Debug, Deserialize, PartialEq)]
@@ -296,12 +372,43 @@ pub struct OutputSpec {
     /// Re-sort particles in Morton order every this many steps (0: never).
     #[serde(default = "sort_every")]
     pub sort_every: u64,
+    /// Write a VTK frame (ParaView) at every output time.
+    #[serde(default = "yes")]
+    pub vtk: bool,
 }
 
 impl Default for OutputSpec {
     fn default() -> Self {
-        OutputSpec { every: None, sort_every: sort_every() }
+        OutputSpec { every: None, sort_every: sort_every(), vtk: true }
     }
+}
+
+/// When checkpoints are written (also always at the end of a run and on SIGINT/SIGTERM).
+#[derive(Clone, Copy, Debug, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct CheckpointSpec {
+    /// Every this many steps (0: off).
+    #[serde(default)]
+    pub every_steps: u64,
+    /// Every this many seconds of wall-clock time (0: off).
+    #[serde(default = "ck_seconds")]
+    pub every_seconds: f64,
+    /// How many checkpoints to keep.
+    #[serde(default = "ck_keep")]
+    pub keep: usize,
+}
+
+impl Default for CheckpointSpec {
+    fn default() -> Self {
+        CheckpointSpec { every_steps: 0, every_seconds: ck_seconds(), keep: ck_keep() }
+    }
+}
+
+fn ck_seconds() -> f64 {
+    600.0
+}
+fn ck_keep() -> usize {
+    3
 }
 
 fn sort_every() -> u64 {

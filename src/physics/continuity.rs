@@ -13,15 +13,17 @@
 
 use super::Ctx;
 
-/// dρ/dt of particle `a` for the velocity field (u, v) (kg/m³/s).
-pub fn density_rate(c: &Ctx, u: &[f64], v: &[f64], a: usize, row: std::ops::Range<usize>) -> f64 {
+/// dρ/dt of particle `a` for the velocity field (u, v) and densities `rho`
+/// (kg/m³/s): the reference densities for the projection step, the carried
+/// densities for the weakly compressible one.
+pub fn density_rate(c: &Ctx, rho: &[f64], u: &[f64], v: &[f64], a: usize, row: std::ops::Range<usize>) -> f64 {
     let p = c.p;
     let mut s = 0.0;
     for k in row {
         let b = c.nl.indices[k] as usize;
         let f = c.pairs.f[k];
         let div = (u[a] - u[b]) * c.pairs.dx[k] * f + (v[a] - v[b]) * c.pairs.dy[k] * f;
-        s += p.mass[b] / p.rho0[b] * div;
+        s += p.mass[b] / rho[b] * div;
     }
-    p.rho0[a] * s
+    rho[a] * s
 }

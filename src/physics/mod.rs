@@ -4,6 +4,7 @@
 
 pub mod body_force;
 pub mod continuity;
+pub mod density_diffusion;
 pub mod poisson;
 pub mod pressure_gradient;
 pub mod shifting;

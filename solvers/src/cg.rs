@@ -1,0 +1,1241 @@
+//! Conjugate-gradient pressure step: the pressure Poisson equation (seed eq. 23)
+//! as one symmetric linear system, solved by a Jacobi-preconditioned CG of our
+//! own, by faer's CG (cross-check) or by faer's sparse Cholesky (direct).
+//!
+//! The rows `Σ_b B_ab (P_a − P_b) = rhs_a` are not symmetric when masses
+//! differ. Multiplied by the row weight m_a (DESIGN.md, "eq. 23 as a matrix
+//! for CG") they are:
+//!
+//! m_a B_ab = −8 m_a m_b/(ρ_a+ρ_b)² (x_ab·∇_a W_ab)/(r_ab² + η²),
+//!
+//! and every factor is symmetric in (a, b): m_a m_b and (ρ_a+ρ_b)² trivially,
+//! r_ab² + η² too, and x_ab·∇_a W_ab = r_ab W'(r_ab) because x_ba = −x_ab and
+//! ∇_b W_ba = −∇_a W_ab. So S = diag(m)·A, with S_ab = −m_a B_ab (a ≠ b) and
+//! S_aa = m_a Σ_b B_ab, is symmetric, positive semi-definite (a weighted graph
+//! Laplacian plus a non-negative diagonal), and definite once a Dirichlet row
+//! is coupled in. Scaling by volume m/ρ instead would not be exactly symmetric
+//! where fluid and wall densities differ.
+//!
+//! Dirichlet rows (P = 0) and isolated rows (Σ_b B_ab = 0, P = 0) are
+//! eliminated: their unknowns and columns are dropped; since P = 0 there,
+//! nothing moves to the right-hand side, but their couplings stay on the
+//! diagonal of the rows that see them.
+//!
+//! Without any Dirichlet row the constants span the null space of S. The
+//! right-hand side m_a rhs_a is then projected onto the range (Σ_a m_a b_a = 0,
+//! the weighted mean of rhs removed, as [`PressureProblem::consistent_rhs`]),
+//! CG converges on the consistent semi-definite system, and the weighted mean
+//! of P is removed at the end. Cholesky pins the first unknown instead. (The
+//! projection runs over the kept unknowns; without isolated rows this is
+//! exactly `consistent_rhs`.) A cluster that is coupled to no Dirichlet row
+//! while other clusters are (a sealed pocket) is singular too and is not
+//! handled: CG then reports `converged = false`, Cholesky an error.
+//!
+//! Robustness: the exact symmetry is checked. Debug builds reject a relative
+//! asymmetry above 1e-12 with [`SolveError::Malformed`] (no panic); release
+//! builds symmetrise by averaging, (m_a B_ab + m_b B_ba)/2, and report the
+//! largest asymmetry in [`CgReport::asymmetry`].
+
+use crate::{PressureProblem, PressureSolver, SolveError, SolveStats, reduce};
+use faer::dyn_stack::{MemBuffer, MemStack};
+use faer::linalg::solvers::Solve;
+use faer::matrix_free::InitialGuessStatus;
+use faer::matrix_free::conjugate_gradient::{CgError, CgParams, conjugate_gradient, conjugate_gradient_scratch};
+use faer::sparse::{SparseColMat, SparseRowMat, SymbolicSparseColMat, SymbolicSparseRowMat};
+use faer::{Col, Mat, Par, Side};
+use rayon::prelude::*;
+use std::time::{Duration, Instant};
+
+/// Rows per parallel task and per partial sum of the fused CG kernels. Fixed:
+/// together with the sequential sum of the partials it defines every dot
+/// product, so results do not depend on the number of threads.
+const BLOCK: usize = 1024;
+
+/// Relative asymmetry of m_a B_ab tolerated in debug builds (round-off only).
+const SYMMETRY_TOLERANCE: f64 = 1e-12;
+
+/// Which algorithm solves the symmetrised system.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum CgMethod {
+    /// Our Jacobi-preconditioned CG over the CSR arrays (parallel, deterministic).
+    #[default]
+    Pcg,
+    /// faer's (block) CG with the same Jacobi preconditioner, `Par::Seq`: a cross-check.
+    FaerCg,
+    /// faer's sparse Cholesky (LLᵀ, AMD ordering): direct.
+    Cholesky,
+}
+
+/// Settings of the CG pressure step (case file `[pressure.cg]`).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct CgSettings {
+    /// Relative tolerance on ‖b − S x‖₂ / ‖b‖₂ of the symmetrised (m-scaled,
+    /// projected) system. This is also what [`SolveStats::relative_residual`]
+    /// reports for this solver (for all three methods).
+    pub tolerance: f64,
+    pub max_iterations: u32,
+    /// Start from the previous pressure (else from zero). Ignored by Cholesky.
+    pub warm_start: bool,
+    pub method: CgMethod,
+}
+
+impl Default for CgSettings {
+    fn default() -> Self {
+        CgSettings { tolerance: 1e-8, max_iterations: 5000, warm_start: true, method: CgMethod::Pcg }
+    }
+}
+
+/// What the last solve saw, beyond [`SolveStats`].
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct CgReport {
+    pub stats: SolveStats,
+    /// Unknowns of the reduced system (rows neither Dirichlet nor isolated).
+    pub unknowns: usize,
+    /// Stored entries of S (diagonal included).
+    pub nonzeros: usize,
+    /// max over pairs of |m_a B_ab − m_b B_ba| / max(m_a B_ab, m_b B_ba), before
+    /// the symmetrisation by averaging (a missing mirror entry counts as 1).
+    pub asymmetry: f64,
+    /// Wall time of the assembly of S and b.
+    pub assembly_time: Duration,
+    /// Wall time of the solve proper (factorisation included for Cholesky).
+    pub solve_time: Duration,
+}
+
+/// The CG pressure step.
+pub struct ConjugateGradient {
+    pub settings: CgSettings,
+    report: CgReport,
+    history: Vec<f64>,
+    work: Work,
+}
+
+/// Scratch vectors of the PCG loop, kept between solves.
+#[derive(Default)]
+struct Work {
+    r: Vec<f64>,
+    z: Vec<f64>,
+    d: Vec<f64>,
+    q: Vec<f64>,
+}
+
+impl Work {
+    fn resize(&mut self, n: usize) {
+        for v in [&mut self.r, &mut self.z, &mut self.d, &mut self.q] {
+            v.clear();
+            v.resize(n, 0.0);
+        }
+    }
+}
+
+impl ConjugateGradient {
+    pub fn new(settings: CgSettings) -> Self {
+        ConjugateGradient { settings, report: CgReport::default(), history: Vec::new(), work: Work::default() }
+    }
+
+    /// What the last solve reported (sizes, asymmetry, timings).
+    pub fn last_report(&self) -> &CgReport {
+        &self.report
+    }
+
+    /// Max relative asymmetry of the last assembled m-scaled operator (see [`CgReport::asymmetry`]).
+    pub fn last_asymmetry(&self) -> f64 {
+        self.report.asymmetry
+    }
+
+    /// sqrt(rᵀ M⁻¹ r) (M = diag S) at the start and after every iteration of
+    /// the last `Pcg` solve; empty after the other methods.
+    pub fn residual_history(&self) -> &[f64] {
+        &self.history
+    }
+}
+
+impl Default for ConjugateGradient {
+    fn default() -> Self {
+        ConjugateGradient::new(CgSettings::default())
+    }
+}
+
+/// The reduced symmetric system S x = b (module docs; DESIGN.md m-scaling of eq. 23).
+struct System {
+    /// Full row of each unknown.
+    rows: Vec<usize>,
+    /// S in CSR form, columns sorted, diagonal stored. Symmetric, so its
+    /// transpose view is S in CSC form.
+    mat: SparseRowMat<u32, f64>,
+    /// 1 / S_ii: the Jacobi preconditioner.
+    inv_diag: Vec<f64>,
+    /// m_a rhs_a (projected onto the range when singular).
+    b: Vec<f64>,
+    b_norm: f64,
+    singular: bool,
+    asymmetry: f64,
+}
+
+impl System {
+    fn n(&self) -> usize {
+        self.rows.len()
+    }
+}
+
+/// Per-row validation (indices in range, B_ab finite and ≥ 0, m_a finite and
+/// > 0, rhs_a finite) of a non-Dirichlet row; returns Σ_{b≠a} B_ab.
+fn check_row(problem: &PressureProblem, a: usize) -> Result<f64, SolveError> {
+    let op = &problem.op;
+    let n = op.n();
+    let w = problem.weight[a];
+    if !(w.is_finite() && w > 0.0) {
+        return Err(SolveError::Malformed(format!("weight of row {a} is {w}, expected finite > 0")));
+    }
+    if !problem.rhs[a].is_finite() {
+        return Err(SolveError::Malformed(format!("rhs of row {a} is {}", problem.rhs[a])));
+    }
+    let mut diag = 0.0;
+    for k in op.row(a) {
+        let b = op.indices[k] as usize;
+        let c = op.coeff[k];
+        if b >= n {
+            return Err(SolveError::Malformed(format!("row {a} refers to column {b} of {n}")));
+        }
+        if !(c.is_finite() && c >= 0.0) {
+            return Err(SolveError::Malformed(format!("coefficient B({a},{b}) is {c}, expected finite ≥ 0")));
+        }
+        if b != a {
+            diag += c;
+        }
+    }
+    Ok(diag)
+}
+
+/// Assembles S = diag(m)·A and b = m ∘ rhs over the kept unknowns, symmetrised
+/// by averaging: S_ab = −(m_a B_ab + m_b B_ba)/2 and S_aa = Σ_b (−S_ab) plus
+/// m_a Σ B_ab over the eliminated neighbours (for exactly symmetric input this
+/// is S_aa = m_a Σ_b B_ab up to round-off). Self entries B_aa are dropped: they
+/// do not act in Σ_b B_ab (P_a − P_b).
+fn assemble(problem: &PressureProblem) -> Result<System, SolveError> {
+    problem.check()?;
+    let op = &problem.op;
+    let n = op.n();
+    if op.offsets.windows(2).any(|w| w[0] > w[1]) || op.offsets.last().is_some_and(|&e| e as usize > op.indices.len()) {
+        return Err(SolveError::Malformed("offsets are not a non-decreasing row index into indices".into()));
+    }
+
+    // Pass 1: validate the rows that will be read, find the kept unknowns.
+    let diag: Vec<Result<f64, SolveError>> = (0..n)
+        .into_par_iter()
+        .with_min_len(BLOCK)
+        .map(|a| if problem.dirichlet[a] { Ok(0.0) } else { check_row(problem, a) })
+        .collect();
+    let mut unknown_of = vec![u32::MAX; n];
+    let mut rows = Vec::new();
+    for (a, d) in diag.into_iter().enumerate() {
+        if d? > 0.0 {
+            unknown_of[a] = rows.len() as u32;
+            rows.push(a);
+        }
+    }
+    let singular = problem.is_singular();
+    let nu = rows.len();
+
+    // Pass 2 (gather per unknown): the m-scaled row R_i, sorted by column with
+    // duplicates summed, and the couplings to eliminated unknowns.
+    let half_rows: Vec<(Vec<(usize, f64)>, f64)> = rows
+        .par_iter()
+        .with_min_len(BLOCK / 4)
+        .map(|&a| {
+            let m = problem.weight[a];
+            let mut entries = Vec::with_capacity(op.row(a).len());
+            let mut eliminated = 0.0;
+            for k in op.row(a) {
+                let b = op.indices[k] as usize;
+                if b == a {
+                    continue;
+                }
+                let v = m * op.coeff[k];
+                match unknown_of[b] {
+                    u32::MAX => eliminated += v,
+                    j => entries.push((j as usize, v)),
+                }
+            }
+            entries.sort_unstable_by_key(|e| e.0);
+            let mut merged: Vec<(usize, f64)> = Vec::with_capacity(entries.len());
+            for (j, v) in entries {
+                match merged.last_mut() {
+                    Some(last) if last.0 == j => last.1 += v,
+                    _ => merged.push((j, v)),
+                }
+            }
+            (merged, eliminated)
+        })
+        .collect();
+
+    // Transpose of R (counting sort; rows of T come out sorted by column).
+    let mut t_ptr = vec![0usize; nu + 1];
+    for (r, _) in &half_rows {
+        for &(j, _) in r {
+            t_ptr[j + 1] += 1;
+        }
+    }
+    for j in 0..nu {
+        t_ptr[j + 1] += t_ptr[j];
+    }
+    let mut fill = t_ptr.clone();
+    let mut t_idx = vec![0usize; t_ptr[nu]];
+    let mut t_val = vec![0.0; t_ptr[nu]];
+    for (i, (r, _)) in half_rows.iter().enumerate() {
+        for &(j, v) in r {
+            t_idx[fill[j]] = i;
+            t_val[fill[j]] = v;
+            fill[j] += 1;
+        }
+    }
+
+    // Pass 3 (per unknown): merge R_i with (Rᵀ)_i, average, insert the diagonal.
+    struct SymRow {
+        cols: Vec<usize>,
+        vals: Vec<f64>,
+        asym: (f64, usize),
+        diag: f64,
+    }
+    let sym_rows: Vec<SymRow> = half_rows
+        .par_iter()
+        .enumerate()
+        .with_min_len(BLOCK / 4)
+        .map(|(i, (r, eliminated))| {
+            let t = (&t_idx[t_ptr[i]..t_ptr[i + 1]], &t_val[t_ptr[i]..t_ptr[i + 1]]);
+            let mut cols = Vec::with_capacity(r.len() + 1);
+            let mut vals = Vec::with_capacity(r.len() + 1);
+            let mut asym = (0.0f64, 0usize);
+            let mut sum = 0.0;
+            let (mut p, mut q) = (0, 0);
+            let mut diag_at = None;
+            while p < r.len() || q < t.0.len() {
+                let jr = r.get(p).map_or(usize::MAX, |e| e.0);
+                let jt = t.0.get(q).copied().unwrap_or(usize::MAX);
+                let j = jr.min(jt);
+                let vr = if jr == j {
+                    p += 1;
+                    r[p - 1].1
+                } else {
+                    0.0
+                };
+                let vt = if jt == j {
+                    q += 1;
+                    t.1[q - 1]
+                } else {
+                    0.0
+                };
+                let big = vr.max(vt);
+                if big > 0.0 {
+                    let rel = (vr - vt).abs() / big;
+                    if rel > asym.0 {
+                        asym = (rel, j);
+                    }
+                }
+                if diag_at.is_none() && j > i {
+                    diag_at = Some(cols.len());
+                    cols.push(i);
+                    vals.push(0.0);
+                }
+                let w = 0.5 * (vr + vt);
+                sum += w;
+                cols.push(j);
+                vals.push(-w);
+            }
+            let at = diag_at.unwrap_or_else(|| {
+                cols.push(i);
+                vals.push(0.0);
+                cols.len() - 1
+            });
+            let diag = sum + eliminated;
+            vals[at] = diag;
+            SymRow { cols, vals, asym, diag }
+        })
+        .collect();
+
+    let mut asymmetry = 0.0;
+    let mut worst = (0, 0);
+    for (i, s) in sym_rows.iter().enumerate() {
+        if s.asym.0 > asymmetry {
+            asymmetry = s.asym.0;
+            worst = (rows[i], rows[s.asym.1]);
+        }
+        if !(s.diag.is_finite() && s.diag > 0.0) || s.vals.iter().any(|v| !v.is_finite()) {
+            return Err(SolveError::NonFinite { row: rows[i], iterations: 0 });
+        }
+    }
+    if cfg!(debug_assertions) && asymmetry > SYMMETRY_TOLERANCE {
+        return Err(SolveError::Malformed(format!(
+            "m_a B_ab is not symmetric: relative asymmetry {asymmetry:e} between rows {} and {} (debug check)",
+            worst.0, worst.1
+        )));
+    }
+
+    let nnz: usize = sym_rows.iter().map(|s| s.cols.len()).sum();
+    if u32::try_from(nnz).is_err() {
+        return Err(SolveError::Malformed(format!("{nnz} matrix entries exceed the u32 index range")));
+    }
+    let mut row_ptr = Vec::with_capacity(nu + 1);
+    let mut col_idx = Vec::with_capacity(nnz);
+    let mut val = Vec::with_capacity(nnz);
+    let mut inv_diag = Vec::with_capacity(nu);
+    row_ptr.push(0u32);
+    for s in &sym_rows {
+        col_idx.extend(s.cols.iter().map(|&c| c as u32));
+        val.extend_from_slice(&s.vals);
+        row_ptr.push(col_idx.len() as u32);
+        inv_diag.push(1.0 / s.diag);
+    }
+    let mat = SparseRowMat::new(SymbolicSparseRowMat::new_checked(nu, nu, row_ptr, None, col_idx), val);
+
+    // b = m ∘ rhs, projected onto the range (Σ b = 0) in the singular case.
+    let mut b: Vec<f64> = rows.iter().map(|&a| problem.weight[a] * problem.rhs[a]).collect();
+    if singular && nu > 0 {
+        let m: Vec<f64> = rows.iter().map(|&a| problem.weight[a]).collect();
+        let mean = reduce::sum(&b) / reduce::sum(&m);
+        for (bi, mi) in b.iter_mut().zip(&m) {
+            *bi -= mi * mean;
+        }
+    }
+    let b_sq: Vec<f64> = b.iter().map(|x| x * x).collect();
+    let b_norm = reduce::sum(&b_sq).sqrt();
+    if !b_norm.is_finite() {
+        return Err(SolveError::NonFinite { row: rows.first().copied().unwrap_or(0), iterations: 0 });
+    }
+    Ok(System { rows, mat, inv_diag, b, b_norm, singular, asymmetry })
+}
+
+/// y = S x, S the m-scaled operator of seed eq. 23 (row gathers); returns xᵀ y
+/// (fixed-block reduction).
+fn spmv_dot(sys: &System, x: &[f64], y: &mut [f64]) -> f64 {
+    let m = sys.mat.as_ref();
+    let (ptr, idx, val) = (m.symbolic().row_ptr(), m.symbolic().col_idx(), m.val());
+    let partial: Vec<f64> = y
+        .par_chunks_mut(BLOCK)
+        .enumerate()
+        .map(|(c, yc)| {
+            let mut acc = 0.0;
+            for (k, yi) in yc.iter_mut().enumerate() {
+                let i = c * BLOCK + k;
+                let (lo, hi) = (ptr[i] as usize, ptr[i + 1] as usize);
+                let mut s = 0.0;
+                for (&j, &v) in idx[lo..hi].iter().zip(&val[lo..hi]) {
+                    s += v * x[j as usize];
+                }
+                *yi = s;
+                acc += x[i] * s;
+            }
+            acc
+        })
+        .collect();
+    partial.iter().sum()
+}
+
+/// r = b − S x, the residual of the m-scaled seed eq. 23 (q is scratch); returns rᵀ r.
+fn residual(sys: &System, x: &[f64], q: &mut [f64], r: &mut [f64]) -> f64 {
+    spmv_dot(sys, x, q);
+    let partial: Vec<f64> = (r.par_chunks_mut(BLOCK), q.par_chunks(BLOCK), sys.b.par_chunks(BLOCK))
+        .into_par_iter()
+        .map(|(r, q, b)| {
+            let mut acc = 0.0;
+            for ((ri, qi), bi) in r.iter_mut().zip(q).zip(b) {
+                *ri = bi - qi;
+                acc += *ri * *ri;
+            }
+            acc
+        })
+        .collect();
+    partial.iter().sum()
+}
+
+/// z = M⁻¹ r with M = diag S (Jacobi, the diagonal of seed eq. 24); returns rᵀ z.
+fn precondition(sys: &System, r: &[f64], z: &mut [f64]) -> f64 {
+    let partial: Vec<f64> = (z.par_chunks_mut(BLOCK), r.par_chunks(BLOCK), sys.inv_diag.par_chunks(BLOCK))
+        .into_par_iter()
+        .map(|(z, r, m)| {
+            let mut acc = 0.0;
+            for ((zi, ri), mi) in z.iter_mut().zip(r).zip(m) {
+                *zi = mi * ri;
+                acc += ri * *zi;
+            }
+            acc
+        })
+        .collect();
+    partial.iter().sum()
+}
+
+/// The PCG step x += α d, r −= α q (q = S d), z = M⁻¹ r; returns (rᵀ z, rᵀ r).
+fn update(sys: &System, alpha: f64, x: &mut [f64], w: &mut Work) -> (f64, f64) {
+    let partial: Vec<(f64, f64)> = (
+        x.par_chunks_mut(BLOCK),
+        w.r.par_chunks_mut(BLOCK),
+        w.z.par_chunks_mut(BLOCK),
+        w.d.par_chunks(BLOCK),
+        w.q.par_chunks(BLOCK),
+        sys.inv_diag.par_chunks(BLOCK),
+    )
+        .into_par_iter()
+        .map(|(x, r, z, d, q, m)| {
+            let (mut rz, mut rr) = (0.0, 0.0);
+            for (((((xi, ri), zi), di), qi), mi) in x.iter_mut().zip(r).zip(z).zip(d).zip(q).zip(m) {
+                *xi += alpha * di;
+                *ri -= alpha * qi;
+                *zi = mi * *ri;
+                rz += *ri * *zi;
+                rr += *ri * *ri;
+            }
+            (rz, rr)
+        })
+        .collect();
+    partial.iter().fold((0.0, 0.0), |(a, b), &(c, d)| (a + c, b + d))
+}
+
+/// Outcome of an iterative solve on the reduced system.
+struct Outcome {
+    iterations: u32,
+    relative_residual: f64,
+    converged: bool,
+}
+
+fn non_finite(sys: &System, x: &[f64], iterations: u32) -> SolveError {
+    let i = x.iter().position(|v| !v.is_finite()).unwrap_or(0);
+    SolveError::NonFinite { row: sys.rows.get(i).copied().unwrap_or(0), iterations }
+}
+
+/// Jacobi-preconditioned CG (Hestenes–Stiefel with M = diag S) on S x = b,
+/// from the x given. Stops when ‖r‖/‖b‖ ≤ tol, confirmed on the true residual
+/// b − S x (the recursive one drifts; on a mismatch CG restarts from the true
+/// residual, at most twice). `on_iterate` sees every iterate (tests).
+fn pcg(
+    sys: &System,
+    x: &mut [f64],
+    tol: f64,
+    max_iterations: u32,
+    w: &mut Work,
+    history: &mut Vec<f64>,
+    mut on_iterate: impl FnMut(&[f64]),
+) -> Result<Outcome, SolveError> {
+    const MAX_RESTARTS: u32 = 2;
+    let n = sys.n();
+    w.resize(n);
+    history.clear();
+    let bn = sys.b_norm;
+    let mut rr = residual(sys, x, &mut w.q, &mut w.r);
+    let mut rz = precondition(sys, &w.r, &mut w.z);
+    w.d.copy_from_slice(&w.z);
+    history.push(rz.sqrt());
+    let mut iter = 0u32;
+    let mut restarts = 0u32;
+    loop {
+        if !(rr.is_finite() && rz.is_finite()) {
+            return Err(non_finite(sys, x, iter));
+        }
+        if rr.sqrt() <= tol * bn {
+            let rr_true = residual(sys, x, &mut w.q, &mut w.r);
+            let rel = rr_true.sqrt() / bn;
+            if rel <= tol || restarts >= MAX_RESTARTS {
+                return Ok(Outcome { iterations: iter, relative_residual: rel, converged: rel <= tol });
+            }
+            restarts += 1;
+            rr = rr_true;
+            rz = precondition(sys, &w.r, &mut w.z);
+            w.d.copy_from_slice(&w.z);
+            continue;
+        }
+        if iter >= max_iterations {
+            break;
+        }
+        let dq = spmv_dot(sys, &w.d, &mut w.q);
+        if !dq.is_finite() {
+            return Err(non_finite(sys, &w.q, iter));
+        }
+        if dq <= 0.0 {
+            // Only at round-off level (S is semi-definite, d in its range): stagnation.
+            break;
+        }
+        let alpha = rz / dq;
+        let (rz_new, rr_new) = update(sys, alpha, x, w);
+        let beta = rz_new / rz;
+        rz = rz_new;
+        rr = rr_new;
+        w.d.par_chunks_mut(BLOCK).zip(w.z.par_chunks(BLOCK)).for_each(|(d, z)| {
+            for (di, zi) in d.iter_mut().zip(z) {
+                *di = zi + beta * *di;
+            }
+        });
+        iter += 1;
+        history.push(rz.sqrt());
+        on_iterate(x);
+    }
+    let rel = residual(sys, x, &mut w.q, &mut w.r).sqrt() / bn;
+    if !rel.is_finite() {
+        return Err(non_finite(sys, x, iter));
+    }
+    Ok(Outcome { iterations: iter, relative_residual: rel, converged: rel <= tol })
+}
+
+/// faer's CG with the Jacobi preconditioner diag(1/S_ii), sequential.
+/// `InitialGuessStatus::MaybeNonZero` always (faer 0.24.4 never sets r = b with `Zero`).
+fn faer_cg(sys: &System, x: &mut [f64], tol: f64, max_iterations: u32, w: &mut Work) -> Result<Outcome, SolveError> {
+    let n = sys.n();
+    let a = sys.mat.as_ref().transpose(); // CSC view of Sᵀ = S
+    let precond = Col::<f64>::from_fn(n, |i| sys.inv_diag[i]).into_diagonal();
+    let b = Mat::<f64>::from_fn(n, 1, |i, _| sys.b[i]);
+    let mut xm = Mat::<f64>::from_fn(n, 1, |i, _| x[i]);
+    let params = CgParams::<f64> {
+        rel_tolerance: tol,
+        abs_tolerance: 0.0,
+        max_iters: max_iterations as usize,
+        initial_guess: InitialGuessStatus::MaybeNonZero,
+        ..Default::default()
+    };
+    let par = Par::Seq;
+    let mut mem = MemBuffer::new(conjugate_gradient_scratch(&precond, a, 1, par));
+    let result = conjugate_gradient(xm.as_mut(), &precond, a, b.as_ref(), params, |_| {}, par, MemStack::new(&mut mem));
+    let iterations = match result {
+        Ok(info) => info.iter_count as u32,
+        Err(CgError::NoConvergence { .. }) => max_iterations,
+        // Breakdown (only at round-off level on a semi-definite system): keep the iterate.
+        Err(_) => 0,
+    };
+    for (i, xi) in x.iter_mut().enumerate() {
+        *xi = xm[(i, 0)];
+    }
+    w.resize(n);
+    let rel = residual(sys, x, &mut w.q, &mut w.r).sqrt() / sys.b_norm;
+    if !rel.is_finite() {
+        return Err(non_finite(sys, x, iterations));
+    }
+    Ok(Outcome { iterations, relative_residual: rel, converged: rel <= tol })
+}
+
+/// Direct solve by faer's sparse LLᵀ. In the singular case the first unknown
+/// is pinned (P = 0 there: its row and column are dropped); the caller removes
+/// the weighted mean afterwards.
+fn cholesky(sys: &System, x: &mut [f64], w: &mut Work) -> Result<Outcome, SolveError> {
+    let n = sys.n();
+    let fail = |e: faer::sparse::linalg::LltError| {
+        SolveError::Malformed(format!("sparse Cholesky failed ({e}): the operator is not positive definite"))
+    };
+    if sys.singular && n == 1 {
+        x[0] = 0.0;
+    } else if sys.singular {
+        let m = sys.mat.as_ref();
+        let (ptr, idx, val) = (m.symbolic().row_ptr(), m.symbolic().col_idx(), m.val());
+        let mut p2 = Vec::with_capacity(n);
+        let mut i2 = Vec::new();
+        let mut v2 = Vec::new();
+        p2.push(0u32);
+        for i in 1..n {
+            for k in ptr[i] as usize..ptr[i + 1] as usize {
+                if idx[k] != 0 {
+                    i2.push(idx[k] - 1);
+                    v2.push(val[k]);
+                }
+            }
+            p2.push(i2.len() as u32);
+        }
+        let a = SparseColMat::new(SymbolicSparseColMat::new_checked(n - 1, n - 1, p2, None, i2), v2);
+        let llt = a.sp_cholesky(Side::Lower).map_err(fail)?;
+        let mut rhs = Mat::<f64>::from_fn(n - 1, 1, |i, _| sys.b[i + 1]);
+        llt.solve_in_place(rhs.as_mut());
+        x[0] = 0.0;
+        for i in 1..n {
+            x[i] = rhs[(i - 1, 0)];
+        }
+    } else {
+        let a = sys.mat.as_ref().transpose();
+        let llt = a.sp_cholesky(Side::Lower).map_err(fail)?;
+        let mut rhs = Mat::<f64>::from_fn(n, 1, |i, _| sys.b[i]);
+        llt.solve_in_place(rhs.as_mut());
+        for (i, xi) in x.iter_mut().enumerate() {
+            *xi = rhs[(i, 0)];
+        }
+    }
+    w.resize(n);
+    let rel = residual(sys, x, &mut w.q, &mut w.r).sqrt() / sys.b_norm;
+    if !rel.is_finite() {
+        return Err(non_finite(sys, x, 0));
+    }
+    Ok(Outcome { iterations: 0, relative_residual: rel, converged: true })
+}
+
+impl ConjugateGradient {
+    /// Solve with a callback on every PCG iterate of the reduced system (tests).
+    fn solve_inner(
+        &mut self,
+        problem: &PressureProblem,
+        p: &mut [f64],
+        on_iterate: impl FnMut(&[f64]),
+    ) -> Result<SolveStats, SolveError> {
+        let s = self.settings;
+        self.history.clear();
+        self.report = CgReport::default();
+        if p.len() != problem.op.n() {
+            problem.check()?;
+            return Err(SolveError::Malformed(format!("p has length {}, expected {}", p.len(), problem.op.n())));
+        }
+        if !(s.tolerance.is_finite() && s.tolerance >= 0.0) {
+            return Err(SolveError::Malformed(format!("tolerance {} is not finite and ≥ 0", s.tolerance)));
+        }
+        let t0 = Instant::now();
+        let sys = assemble(problem)?;
+        let t1 = Instant::now();
+        self.report.unknowns = sys.n();
+        self.report.nonzeros = sys.mat.compute_nnz();
+        self.report.asymmetry = sys.asymmetry;
+
+        let n = sys.n();
+        let mut x: Vec<f64> = if s.warm_start && s.method != CgMethod::Cholesky {
+            sys.rows.iter().map(|&a| if p[a].is_finite() { p[a] } else { 0.0 }).collect()
+        } else {
+            vec![0.0; n]
+        };
+        let outcome = if n == 0 || sys.b_norm == 0.0 {
+            // Nothing to solve, or b = 0: the solution is P = 0 (up to a constant when singular).
+            x.fill(0.0);
+            Outcome { iterations: 0, relative_residual: 0.0, converged: true }
+        } else {
+            match s.method {
+                CgMethod::Pcg => {
+                    pcg(&sys, &mut x, s.tolerance, s.max_iterations, &mut self.work, &mut self.history, on_iterate)?
+                }
+                CgMethod::FaerCg => faer_cg(&sys, &mut x, s.tolerance, s.max_iterations, &mut self.work)?,
+                CgMethod::Cholesky => cholesky(&sys, &mut x, &mut self.work)?,
+            }
+        };
+        let t2 = Instant::now();
+
+        p.fill(0.0);
+        for (&a, &xi) in sys.rows.iter().zip(&x) {
+            p[a] = xi;
+        }
+        if sys.singular {
+            problem.remove_weighted_mean(p);
+        }
+        if let Some(row) = p.iter().position(|v| !v.is_finite()) {
+            return Err(SolveError::NonFinite { row, iterations: outcome.iterations });
+        }
+        let stats = SolveStats {
+            iterations: outcome.iterations,
+            relative_residual: outcome.relative_residual,
+            converged: outcome.converged,
+        };
+        self.report.stats = stats;
+        self.report.assembly_time = t1 - t0;
+        self.report.solve_time = t2 - t1;
+        Ok(stats)
+    }
+}
+
+impl PressureSolver for ConjugateGradient {
+    fn name(&self) -> &'static str {
+        "cg"
+    }
+
+    fn solve(&mut self, problem: &PressureProblem, p: &mut [f64]) -> Result<SolveStats, SolveError> {
+        self.solve_inner(problem, p, |_| {})
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::{Jacobi, JacobiSettings, PoissonOperator};
+    use std::f64::consts::PI;
+
+    /// A synthetic SPH pressure problem (owned arrays).
+    struct Synthetic {
+        offsets: Vec<u32>,
+        indices: Vec<u32>,
+        coeff: Vec<f64>,
+        rhs: Vec<f64>,
+        dirichlet: Vec<bool>,
+        weight: Vec<f64>,
+    }
+
+    impl Synthetic {
+        fn problem(&self) -> PressureProblem<'_> {
+            PressureProblem {
+                op: PoissonOperator { offsets: &self.offsets, indices: &self.indices, coeff: &self.coeff },
+                rhs: &self.rhs,
+                dirichlet: &self.dirichlet,
+                weight: &self.weight,
+            }
+        }
+    }
+
+    /// dW/dr of the quintic spline of Morris et al. (1997), 2-D, support 3h:
+    /// W = 7/(478 π h²) [(3−s)⁵ − 6(2−s)⁵ + 15(1−s)⁵] (terms dropped where negative).
+    fn quintic_dw(r: f64, h: f64) -> f64 {
+        let s = r / h;
+        let sigma = 7.0 / (478.0 * PI * h * h);
+        let t = |c: f64| if s < c { (c - s).powi(4) } else { 0.0 };
+        sigma / h * (-5.0 * t(3.0) + 30.0 * t(2.0) - 75.0 * t(1.0))
+    }
+
+    /// Deterministic 64-bit LCG (Knuth's MMIX constants), uniform in [0, 1).
+    struct Lcg(u64);
+    impl Lcg {
+        fn next(&mut self) -> f64 {
+            self.0 = self.0.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+            (self.0 >> 11) as f64 / (1u64 << 53) as f64
+        }
+    }
+
+    /// nx × ny lattice, spacing dx, h = dx; the bottom three rows are "wall"
+    /// (ρ = 1100), the rest fluid (ρ = 1000), m = ρ dx². Periodic: minimum image
+    /// in both directions and no Dirichlet row (singular). Else the top layer is
+    /// Dirichlet. B_ab = −8 m_b/(ρ_a+ρ_b)² r W'(r)/(r² + 0.01 h²) (seed eq. 23/24).
+    fn lattice(nx: usize, ny: usize, periodic: bool, jitter: f64, seed: u64) -> Synthetic {
+        let dx = 0.01;
+        let h = dx;
+        let (lx, ly) = (nx as f64 * dx, ny as f64 * dx);
+        let mut rng = Lcg(seed);
+        let n = nx * ny;
+        let mut pos = Vec::with_capacity(n);
+        let mut rho = Vec::with_capacity(n);
+        let mut dirichlet = Vec::with_capacity(n);
+        for j in 0..ny {
+            for i in 0..nx {
+                let mut x = (i as f64 + 0.5) * dx + jitter * dx * (rng.next() - 0.5);
+                let mut y = (j as f64 + 0.5) * dx + jitter * dx * (rng.next() - 0.5);
+                if periodic {
+                    x = x.rem_euclid(lx);
+                    y = y.rem_euclid(ly);
+                }
+                pos.push((x, y));
+                rho.push(if j < 3 { 1100.0 } else { 1000.0 });
+                dirichlet.push(!periodic && j == ny - 1);
+            }
+        }
+        let weight: Vec<f64> = rho.iter().map(|r| r * dx * dx).collect();
+        let rhs: Vec<f64> = pos
+            .iter()
+            .map(|&(x, y)| {
+                let (u, v) = (2.0 * PI * x / lx, 2.0 * PI * y / ly);
+                1e4 * (u.sin() * v.cos() + 0.5 * (2.0 * v + 0.3).cos() + 0.2)
+            })
+            .collect();
+        // Cell list, cells ≥ 3h wide.
+        let support = 3.0 * h;
+        let ncx = ((lx / support).floor() as usize).max(1);
+        let ncy = ((ly / support).floor() as usize).max(1);
+        let cell_of = |(x, y): (f64, f64)| {
+            let cx = ((x / lx * ncx as f64).floor().max(0.0) as usize).min(ncx - 1);
+            let cy = ((y / ly * ncy as f64).floor().max(0.0) as usize).min(ncy - 1);
+            (cx, cy)
+        };
+        let mut cells = vec![Vec::new(); ncx * ncy];
+        for (a, &p) in pos.iter().enumerate() {
+            let (cx, cy) = cell_of(p);
+            cells[cy * ncx + cx].push(a);
+        }
+        let wrap = periodic && ncx >= 3 && ncy >= 3;
+        assert!(!periodic || wrap, "periodic lattice too small for the cell list");
+        let mut offsets = vec![0u32];
+        let mut indices = Vec::new();
+        let mut coeff = Vec::new();
+        for a in 0..n {
+            let (cx, cy) = cell_of(pos[a]);
+            let mut nb = Vec::new();
+            for dj in -1i64..=1 {
+                for di in -1i64..=1 {
+                    let (mut qx, mut qy) = (cx as i64 + di, cy as i64 + dj);
+                    if wrap {
+                        qx = qx.rem_euclid(ncx as i64);
+                        qy = qy.rem_euclid(ncy as i64);
+                    } else if qx < 0 || qy < 0 || qx >= ncx as i64 || qy >= ncy as i64 {
+                        continue;
+                    }
+                    nb.extend_from_slice(&cells[qy as usize * ncx + qx as usize]);
+                }
+            }
+            nb.sort_unstable();
+            for b in nb {
+                if b == a {
+                    continue;
+                }
+                let (mut rx, mut ry) = (pos[a].0 - pos[b].0, pos[a].1 - pos[b].1);
+                if periodic {
+                    rx -= lx * (rx / lx).round();
+                    ry -= ly * (ry / ly).round();
+                }
+                let r2 = rx * rx + ry * ry;
+                let r = r2.sqrt();
+                if r >= support {
+                    continue;
+                }
+                let s = rho[a] + rho[b];
+                let c = -8.0 * weight[b] / (s * s) * (r * quintic_dw(r, h)) / (r2 + 0.01 * h * h);
+                indices.push(b as u32);
+                coeff.push(c);
+            }
+            offsets.push(indices.len() as u32);
+        }
+        Synthetic { offsets, indices, coeff, rhs, dirichlet, weight }
+    }
+
+    fn settings(method: CgMethod, tolerance: f64) -> CgSettings {
+        CgSettings { tolerance, max_iterations: 10_000, warm_start: false, method }
+    }
+
+    fn solve_with(s: &Synthetic, set: CgSettings) -> (Vec<f64>, SolveStats) {
+        let mut cg = ConjugateGradient::new(set);
+        let mut p = vec![0.0; s.rhs.len()];
+        let st = cg.solve(&s.problem(), &mut p).unwrap();
+        (p, st)
+    }
+
+    fn rel_diff(a: &[f64], b: &[f64]) -> f64 {
+        let d: f64 = a.iter().zip(b).map(|(x, y)| (x - y) * (x - y)).sum();
+        let n: f64 = b.iter().map(|y| y * y).sum();
+        (d / n).sqrt()
+    }
+
+    /// ‖m ∘ (b − A p)‖ / ‖m ∘ b‖ with b the consistent rhs, straight from the rows
+    /// (the m-scaled system CG solves), and the same without the m scaling.
+    fn residuals(s: &Synthetic, p: &[f64]) -> (f64, f64) {
+        let prob = s.problem();
+        let b = prob.consistent_rhs();
+        let (mut num, mut den, mut num_u, mut den_u) = (0.0, 0.0, 0.0, 0.0);
+        for a in 0..b.len() {
+            if s.dirichlet[a] {
+                continue;
+            }
+            let r: f64 = b[a] - prob.op.row(a).map(|k| s.coeff[k] * (p[a] - p[s.indices[k] as usize])).sum::<f64>();
+            let m = s.weight[a];
+            num += (m * r).powi(2);
+            den += (m * b[a]).powi(2);
+            num_u += r * r;
+            den_u += b[a] * b[a];
+        }
+        ((num / den).sqrt(), (num_u / den_u).sqrt())
+    }
+
+    /// The three methods and Jacobi agree to 10 × the looser tolerance.
+    fn check_agreement(s: &Synthetic, label: &str) {
+        let tol = 1e-10;
+        let jacobi_tol = 1e-10;
+        let (pcg, st_pcg) = solve_with(s, settings(CgMethod::Pcg, tol));
+        let (fcg, st_fcg) = solve_with(s, settings(CgMethod::FaerCg, tol));
+        let (chol, st_chol) = solve_with(s, settings(CgMethod::Cholesky, tol));
+        let mut jac = Jacobi::new(JacobiSettings {
+            omega: 0.9,
+            tolerance: jacobi_tol,
+            min_iterations: 1,
+            max_iterations: 1_000_000,
+            warm_start: false,
+        });
+        let mut pj = vec![0.0; s.rhs.len()];
+        let st_j = jac.solve(&s.problem(), &mut pj).unwrap();
+        eprintln!("{label}: pcg {st_pcg:?}\n  faer {st_fcg:?}\n  chol {st_chol:?}\n  jacobi {st_j:?}");
+        assert!(st_pcg.converged && st_fcg.converged && st_chol.converged && st_j.converged);
+        let bound = 10.0 * tol.max(jacobi_tol);
+        let pairs = [
+            ("pcg-chol", rel_diff(&pcg, &chol)),
+            ("faer-chol", rel_diff(&fcg, &chol)),
+            ("pcg-faer", rel_diff(&pcg, &fcg)),
+            ("jacobi-chol", rel_diff(&pj, &chol)),
+        ];
+        eprintln!("  {pairs:?}");
+        for (what, d) in pairs {
+            assert!(d <= bound, "{label} {what}: relative difference {d:e} > {bound:e}");
+        }
+        for (what, p) in [("pcg", &pcg), ("faer", &fcg), ("chol", &chol)] {
+            let (scaled, unscaled) = residuals(s, p);
+            assert!(scaled <= tol * (1.0 + 1e-6) || what == "chol", "{label} {what}: residual {scaled:e}");
+            assert!(unscaled <= 2.0 * tol || what == "chol", "{label} {what}: unscaled residual {unscaled:e}");
+        }
+    }
+
+    #[test]
+    fn agree_with_dirichlet_top() {
+        check_agreement(&lattice(24, 24, false, 0.0, 1), "dirichlet");
+    }
+
+    #[test]
+    fn agree_periodic_singular() {
+        let s = lattice(24, 24, true, 0.0, 2);
+        check_agreement(&s, "periodic");
+        for method in [CgMethod::Pcg, CgMethod::FaerCg, CgMethod::Cholesky] {
+            let tol = 1e-8;
+            let (p, st) = solve_with(&s, settings(method, tol));
+            let wm: f64 = p.iter().zip(&s.weight).map(|(p, m)| p * m).sum::<f64>() / s.weight.iter().sum::<f64>();
+            let pmax = p.iter().fold(0.0f64, |a, &b| a.max(b.abs()));
+            assert!(wm.abs() <= 1e-13 * pmax, "{method:?}: weighted mean {wm:e} (max |P| {pmax:e})");
+            let (scaled, _) = residuals(&s, &p);
+            assert!(st.relative_residual <= tol && scaled <= tol * (1.0 + 1e-6), "{method:?}: {st:?}, {scaled:e}");
+        }
+    }
+
+    #[test]
+    fn agree_jittered() {
+        check_agreement(&lattice(24, 24, false, 0.4, 3), "jittered");
+        check_agreement(&lattice(24, 24, true, 0.4, 4), "jittered periodic");
+    }
+
+    /// ‖e‖²_S = Σ_{pairs} (−S_ij)(e_i − e_j)² + Σ_i (Σ_j S_ij) e_i² (the second
+    /// sum vanishes when singular): blind to the constant null space, no cancellation.
+    fn a_norm_sq(sys: &System, e: &[f64]) -> f64 {
+        let m = sys.mat.as_ref();
+        let (ptr, idx, val) = (m.symbolic().row_ptr(), m.symbolic().col_idx(), m.val());
+        let mut total = 0.0;
+        for i in 0..sys.n() {
+            let mut row_sum = 0.0;
+            for k in ptr[i] as usize..ptr[i + 1] as usize {
+                let j = idx[k] as usize;
+                row_sum += val[k];
+                if j > i {
+                    total += -val[k] * (e[i] - e[j]).powi(2);
+                }
+            }
+            // Without Dirichlet rows Σ_j S_ij = 0 exactly; its round-off times the
+            // constant in e (Cholesky pins a row, CG does not) would swamp the rest.
+            if !sys.singular {
+                total += row_sum * e[i] * e[i];
+            }
+        }
+        total
+    }
+
+    /// CG minimises the S-norm of the error over the Krylov space, so it
+    /// decreases at every iteration (guaranteed, asserted). The preconditioned
+    /// residual sqrt(rᵀM⁻¹r) carries no such guarantee; it is reported, and
+    /// not asserted (it rose at some iterations on these problems).
+    #[test]
+    fn a_norm_of_error_decreases() {
+        let cases = [
+            ("dirichlet", lattice(24, 24, false, 0.0, 1)),
+            ("periodic", lattice(24, 24, true, 0.0, 2)),
+            ("jittered", lattice(24, 24, false, 0.4, 3)),
+            ("jittered periodic", lattice(24, 24, true, 0.4, 4)),
+        ];
+        for (label, s) in &cases {
+            let sys = assemble(&s.problem()).unwrap();
+            let mut w = Work::default();
+            let mut exact = vec![0.0; sys.n()];
+            cholesky(&sys, &mut exact, &mut w).unwrap();
+            let mut errs = Vec::new();
+            let mut x = vec![0.0; sys.n()];
+            let e0: Vec<f64> = x.iter().zip(&exact).map(|(a, b)| a - b).collect();
+            errs.push(a_norm_sq(&sys, &e0).sqrt());
+            let mut history = Vec::new();
+            let out = pcg(&sys, &mut x, 1e-10, 10_000, &mut w, &mut history, |xk| {
+                let e: Vec<f64> = xk.iter().zip(&exact).map(|(a, b)| a - b).collect();
+                errs.push(a_norm_sq(&sys, &e).sqrt());
+            })
+            .unwrap();
+            assert!(out.converged);
+            assert_eq!(history.len(), errs.len());
+            for k in 1..errs.len() {
+                assert!(
+                    errs[k] < errs[k - 1],
+                    "{label}: ‖e‖_S rose at iteration {k}: {:e} -> {:e}",
+                    errs[k - 1],
+                    errs[k]
+                );
+            }
+            let rises: Vec<usize> = (1..history.len()).filter(|&k| history[k] > history[k - 1]).collect();
+            eprintln!(
+                "{label}: {} iterations, ‖e‖_S {:e} -> {:e}; sqrt(rᵀM⁻¹r) rose at {} of {} iterations {:?}",
+                out.iterations,
+                errs[0],
+                errs[errs.len() - 1],
+                rises.len(),
+                history.len() - 1,
+                &rises[..rises.len().min(12)]
+            );
+        }
+    }
+
+    #[test]
+    fn warm_start_from_exact_solution() {
+        for s in [lattice(24, 24, false, 0.4, 5), lattice(24, 24, true, 0.4, 6)] {
+            let (exact, _) = solve_with(&s, settings(CgMethod::Cholesky, 1e-8));
+            for method in [CgMethod::Pcg, CgMethod::FaerCg] {
+                let mut cg = ConjugateGradient::new(CgSettings { warm_start: true, ..settings(method, 1e-8) });
+                let mut p = exact.clone();
+                let st = cg.solve(&s.problem(), &mut p).unwrap();
+                assert!(st.converged && st.iterations <= 1, "{method:?}: {st:?}");
+                assert!(rel_diff(&p, &exact) < 1e-8);
+            }
+        }
+    }
+
+    /// Identical bits with 1- and 2-thread pools (fixed-block reductions, row gathers).
+    #[test]
+    fn pcg_is_thread_count_independent() {
+        for s in [lattice(64, 64, false, 0.4, 7), lattice(64, 64, true, 0.4, 8)] {
+            let run = |threads: usize| {
+                let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
+                pool.install(|| {
+                    let mut cg = ConjugateGradient::new(settings(CgMethod::Pcg, 1e-10));
+                    let mut p = vec![0.0; s.rhs.len()];
+                    let st = cg.solve(&s.problem(), &mut p).unwrap();
+                    (p, st, cg.residual_history().to_vec())
+                })
+            };
+            let (p1, st1, h1) = run(1);
+            let (p2, st2, h2) = run(2);
+            assert!(st1.converged && st1.iterations > 10);
+            assert_eq!(st1, st2);
+            assert!(p1.iter().zip(&p2).all(|(a, b)| a.to_bits() == b.to_bits()));
+            assert!(h1.iter().zip(&h2).all(|(a, b)| a.to_bits() == b.to_bits()) && h1.len() == h2.len());
+        }
+    }
+
+    fn all_methods() -> [ConjugateGradient; 3] {
+        [CgMethod::Pcg, CgMethod::FaerCg, CgMethod::Cholesky].map(|m| ConjugateGradient::new(settings(m, 1e-8)))
+    }
+
+    #[test]
+    fn malformed_input_is_an_error() {
+        let base = lattice(8, 8, false, 0.0, 9);
+        let n = base.rhs.len();
+        type Edit = Box<dyn Fn(&mut Synthetic)>;
+        let edits: Vec<(&str, Edit)> = vec![
+            ("rhs length", Box::new(|s| s.rhs.pop().map(drop).unwrap_or(()))),
+            ("index out of range", Box::new(move |s| s.indices[3] = n as u32)),
+            ("negative coefficient", Box::new(|s| s.coeff[5] = -1.0)),
+            ("NaN coefficient", Box::new(|s| s.coeff[5] = f64::NAN)),
+            ("decreasing offsets", Box::new(|s| s.offsets[4] = s.offsets[6])),
+            ("offsets past the end", Box::new(|s| *s.offsets.last_mut().unwrap() += 1)),
+            ("zero weight", Box::new(|s| s.weight[2] = 0.0)),
+            ("NaN rhs", Box::new(|s| s.rhs[2] = f64::NAN)),
+            ("indices/coeff length", Box::new(|s| s.coeff.truncate(s.coeff.len() - 1))),
+        ];
+        for (what, edit) in &edits {
+            let mut s = lattice(8, 8, false, 0.0, 9);
+            edit(&mut s);
+            for mut cg in all_methods() {
+                let mut p = vec![0.0; n];
+                let r = cg.solve(&s.problem(), &mut p);
+                assert!(matches!(r, Err(SolveError::Malformed(_))), "{what}: {r:?}");
+            }
+        }
+        for mut cg in all_methods() {
+            let mut p = vec![0.0; n + 1];
+            assert!(matches!(cg.solve(&base.problem(), &mut p), Err(SolveError::Malformed(_))));
+        }
+        // m_a B_ab overflows: non-finite, reported, no panic.
+        let mut s = lattice(8, 8, false, 0.0, 9);
+        s.coeff.iter_mut().for_each(|c| *c *= 1e300);
+        s.weight.iter_mut().for_each(|m| *m *= 1e300);
+        for mut cg in all_methods() {
+            let mut p = vec![0.0; n];
+            let r = cg.solve(&s.problem(), &mut p);
+            assert!(matches!(r, Err(SolveError::NonFinite { .. })), "overflow: {r:?}");
+        }
+    }
+
+    #[test]
+    fn asymmetric_input_is_symmetrised_in_release() {
+        let s = lattice(16, 16, false, 0.3, 10);
+        let mut cg = ConjugateGradient::new(settings(CgMethod::Pcg, 1e-8));
+        let mut p = vec![0.0; s.rhs.len()];
+        cg.solve(&s.problem(), &mut p).unwrap();
+        assert!(cg.last_asymmetry() < 1e-14, "lattice asymmetry {:e}", cg.last_asymmetry());
+        let mut bad = lattice(16, 16, false, 0.3, 10);
+        let k = bad.offsets[40] as usize;
+        bad.coeff[k] *= 1.0 + 1e-6;
+        let r = cg.solve(&bad.problem(), &mut p);
+        if cfg!(debug_assertions) {
+            assert!(matches!(r, Err(SolveError::Malformed(_))), "{r:?}");
+        } else {
+            assert!(r.unwrap().converged);
+            let a = cg.last_asymmetry();
+            assert!((a - 1e-6).abs() < 1e-8, "asymmetry {a:e}");
+        }
+    }
+
+    #[test]
+    fn degenerate_problems() {
+        // Empty problem.
+        let empty = Synthetic {
+            offsets: vec![0],
+            indices: vec![],
+            coeff: vec![],
+            rhs: vec![],
+            dirichlet: vec![],
+            weight: vec![],
+        };
+        for mut cg in all_methods() {
+            assert!(cg.solve(&empty.problem(), &mut []).unwrap().converged);
+        }
+        // All rows Dirichlet; zero rhs; an isolated particle.
+        let mut all_dir = lattice(8, 8, false, 0.0, 11);
+        all_dir.dirichlet.fill(true);
+        let mut zero = lattice(12, 12, true, 0.0, 11);
+        zero.rhs.fill(0.0);
+        for s in [&all_dir, &zero] {
+            for mut cg in all_methods() {
+                let mut p = vec![1.0; s.rhs.len()];
+                let st = cg.solve(&s.problem(), &mut p).unwrap();
+                assert!(st.converged && st.iterations == 0 && p.iter().all(|&x| x == 0.0), "{st:?}");
+            }
+        }
+        let mut iso = lattice(12, 12, false, 0.0, 12);
+        let a = 40;
+        let (lo, hi) = (iso.offsets[a] as usize, iso.offsets[a + 1] as usize);
+        iso.coeff[lo..hi].fill(0.0);
+        for b in 0..iso.rhs.len() {
+            for k in iso.offsets[b] as usize..iso.offsets[b + 1] as usize {
+                if iso.indices[k] as usize == a {
+                    iso.coeff[k] = 0.0;
+                }
+            }
+        }
+        let (pc, st) = solve_with(&iso, settings(CgMethod::Cholesky, 1e-10));
+        let (pp, sp) = solve_with(&iso, settings(CgMethod::Pcg, 1e-10));
+        assert!(st.converged && sp.converged && pc[a] == 0.0 && pp[a] == 0.0);
+        assert!(rel_diff(&pp, &pc) < 1e-9);
+    }
+
+    /// Timings at 10⁴ and 10⁵ unknowns: `cargo test --release -- --ignored --nocapture cg_timings`.
+    #[test]
+    #[ignore]
+    fn cg_timings() {
+        let sides: &[usize] = if std::env::var_os("CG_TIMINGS_LARGE").is_some() { &[100, 316] } else { &[100] };
+        for &side in sides {
+            for periodic in [false, true] {
+                let s = lattice(side, side, periodic, 0.4, 13);
+                let one = rayon::ThreadPoolBuilder::new().num_threads(1).build().unwrap();
+                for (method, seq) in [
+                    (CgMethod::Pcg, false),
+                    (CgMethod::Pcg, true),
+                    (CgMethod::FaerCg, false),
+                    (CgMethod::Cholesky, false),
+                ] {
+                    let mut cg = ConjugateGradient::new(settings(method, 1e-8));
+                    let mut p = vec![0.0; s.rhs.len()];
+                    let mut best: Option<CgReport> = None;
+                    for _ in 0..if side < 200 { 7 } else { 2 } {
+                        p.fill(0.0);
+                        if seq {
+                            one.install(|| cg.solve(&s.problem(), &mut p)).unwrap();
+                        } else {
+                            cg.solve(&s.problem(), &mut p).unwrap();
+                        }
+                        let r = *cg.last_report();
+                        best = Some(match best {
+                            Some(b) if b.solve_time <= r.solve_time => b,
+                            _ => r,
+                        });
+                    }
+                    let r = best.unwrap();
+                    let threads = if seq { 1 } else { rayon::current_num_threads() };
+                    eprintln!(
+                        "n={} periodic={periodic} {method:?} ({threads} thr): {} it, rel {:.2e}, nnz {}, assembly {:.1} ms, solve {:.1} ms",
+                        r.unknowns,
+                        r.stats.iterations,
+                        r.stats.relative_residual,
+                        r.nonzeros,
+                        r.assembly_time.as_secs_f64() * 1e3,
+                        r.solve_time.as_secs_f64() * 1e3
+                    );
+                }
+            }
+        }
+    }
+}

@@ -1,0 +1,157 @@
+//! The engine side of checkpoints: the whole simulation state as an
+//! `sphfsi_io::checkpoint::Snapshot` and back. Everything the next step needs
+//! is in it — every particle field (the pressure field is also the solver's
+//! warm start; the sort order is the order of the arrays), the clock, the
+//! counters and the output cadence — or is rebuilt from it deterministically
+//! (neighbour list and pair cache, every step; the Morton re-sort, from the
+//! step count), so a resumed run continues bit for bit.
+
+use crate::case::{self, CaseFile};
+use crate::particles::{F64_FIELDS, Particles, U32_FIELDS};
+use crate::sim::{SetupError, Simulation};
+use sphfsi_io::checkpoint::Snapshot;
+
+/// Progress of the run loop that a checkpoint carries.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct RunProgress {
+    /// Index of the next output time (t = k · every).
+    pub next_output: u64,
+    /// Pressure iterations and step count at the last output (for the mean per interval).
+    pub iters_at_output: u64,
+    pub step_at_output: u64,
+}
+
+/// FNV-1a (64 bit) of the case text: identifies the case a checkpoint came from.
+pub fn case_hash(text: &str) -> u64 {
+    let mut h: u64 = 0xcbf29ce484222325;
+    for b in text.bytes() {
+        h ^= b as u64;
+        h = h.wrapping_mul(0x100000001b3);
+    }
+    h
+}
+
+pub fn snapshot(sim: &Simulation, progress: &RunProgress) -> Snapshot {
+    let p = &sim.particles;
+    let mut s = Snapshot {
+        case_name: sim.case.case.name.clone(),
+        case_hash: case_hash(&sim.case_text),
+        case_text: sim.case_text.clone(),
+        t: sim.t,
+        step: sim.step,
+        ..Default::default()
+    };
+    for (info, data) in F64_FIELDS.iter().zip(p.f64_fields()) {
+        s.push_f64(info.name, data.to_vec());
+    }
+    for (info, data) in U32_FIELDS.iter().zip(p.u32_fields()) {
+        s.push_u32(info.name, data.to_vec());
+    }
+    s.f64_scalars = vec![("speed_hint".into(), sim.speed_hint), ("last_dt".into(), sim.last.dt)];
+    s.u64_scalars = vec![
+        ("pressure_iterations".into(), sim.pressure_iterations),
+        ("next_output".into(), progress.next_output),
+        ("iters_at_output".into(), progress.iters_at_output),
+        ("step_at_output".into(), progress.step_at_output),
+    ];
+    s
+}
+
+#[derive(Debug, thiserror::Error)]
+pub enum RestoreError {
+    #[error(transparent)]
+    Setup(#[from] SetupError),
+    #[error("checkpoint lacks `{0}`; it was written by an incompatible build")]
+    Missing(String),
+    #[error("checkpoint array `{name}` has {found} values, expected {expected}")]
+    Length { name: String, found: usize, expected: usize },
+    #[error(
+        "the case file differs from the one the checkpoint came from in {0}; only [time] t_end and the output and checkpoint cadences may change on a restart"
+    )]
+    CaseChanged(String),
+}
+
+/// The sections of `new` that differ from `old`, ignoring the keys a restart
+/// may change (end time, output and checkpoint cadence). Empty when compatible.
+pub fn incompatible_changes(old: &CaseFile, new: &CaseFile) -> Vec<&'static str> {
+    let mut n = new.clone();
+    n.time.t_end = old.time.t_end;
+    n.output.every = old.output.every;
+    n.output.vtk = old.output.vtk;
+    n.checkpoint = old.checkpoint;
+    n.case = old.case.clone();
+    let mut out = Vec::new();
+    macro_rules! cmp {
+        ($($f:ident),*) => { $( if old.$f != n.$f { out.push(stringify!($f)); } )* };
+    }
+    n.analytic = old.analytic;
+    cmp!(materials, particles, domain, fluid, wall, walls, body_force, time, pressure, shifting, output, probe);
+    out
+}
+
+/// The keys a restart changes, for the message that says what changed.
+pub fn allowed_changes(old: &CaseFile, new: &CaseFile) -> Vec<String> {
+    let mut v = Vec::new();
+    if old.time.t_end != new.time.t_end {
+        v.push(format!("[time] t_end {} -> {}", old.time.t_end, new.time.t_end));
+    }
+    if old.output.every != new.output.every {
+        v.push(format!("[output] every {:?} -> {:?}", old.output.every, new.output.every));
+    }
+    if old.output.vtk != new.output.vtk {
+        v.push(format!("[output] vtk {} -> {}", old.output.vtk, new.output.vtk));
+    }
+    if old.checkpoint != new.checkpoint {
+        v.push("[checkpoint]".to_string());
+    }
+    v
+}
+
+/// Rebuilds the simulation a snapshot holds. With `case` (a case file given
+/// on the command line), that case is used after checking that it differs
+/// from the checkpoint's only in the keys a restart may change.
+pub fn restore(snap: &Snapshot, case: Option<(&str, &str)>) -> Result<(Simulation, RunProgress), RestoreError> {
+    let old = case::parse(&snap.case_text, "<case stored in the checkpoint>").map_err(SetupError::from)?;
+    let (file, text) = case.unwrap_or(("<case stored in the checkpoint>", &snap.case_text));
+    let new = case::parse(text, file).map_err(SetupError::from)?;
+    let bad = incompatible_changes(&old, &new);
+    if !bad.is_empty() {
+        return Err(RestoreError::CaseChanged(bad.join(", ")));
+    }
+    let mut sim = Simulation::new(new, file, text)?;
+    // Keep the original case text so the checkpoint's identity (hash) carries on.
+    sim.case_text = snap.case_text.clone();
+    let n = snap.u32_array("id").ok_or_else(|| RestoreError::Missing("id".into()))?.len();
+    let mut p = Particles::default();
+    for _ in 0..n {
+        p.push_zeroed();
+    }
+    for (info, field) in F64_FIELDS.iter().zip(p.f64_fields_mut()) {
+        let data = snap.f64_array(info.name).ok_or_else(|| RestoreError::Missing(info.name.into()))?;
+        if data.len() != n {
+            return Err(RestoreError::Length { name: info.name.into(), found: data.len(), expected: n });
+        }
+        field.copy_from_slice(data);
+    }
+    for (info, field) in U32_FIELDS.iter().zip(p.u32_fields_mut()) {
+        let data = snap.u32_array(info.name).ok_or_else(|| RestoreError::Missing(info.name.into()))?;
+        if data.len() != n {
+            return Err(RestoreError::Length { name: info.name.into(), found: data.len(), expected: n });
+        }
+        field.copy_from_slice(data);
+    }
+    sim.particles = p;
+    sim.t = snap.t;
+    sim.step = snap.step;
+    let f = |k: &str| snap.f64_scalar(k).ok_or_else(|| RestoreError::Missing(k.into()));
+    let u = |k: &str| snap.u64_scalar(k).ok_or_else(|| RestoreError::Missing(k.into()));
+    sim.speed_hint = f("speed_hint")?;
+    sim.last.dt = f("last_dt")?;
+    sim.pressure_iterations = u("pressure_iterations")?;
+    let progress = RunProgress {
+        next_output: u("next_output")?,
+        iters_at_output: u("iters_at_output")?,
+        step_at_output: u("step_at_output")?,
+    };
+    Ok((sim, progress))
+}

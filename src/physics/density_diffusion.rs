@@ -1,0 +1,25 @@
+//! δ-SPH density diffusion of Molteni & Colagrossi (2009, Comput. Phys.
+//! Commun. 180:861), for the weakly compressible pressure step:
+//!
+//! D_a = δ h_a c0 Σ_b ψ_ab·∇_a W_ab V_b,  ψ_ab = 2 (ρ_b − ρ_a) (x_b − x_a)/|x_ab|²,
+//!
+//! i.e. D_a = −2 δ h_a c0 Σ_b V_b (ρ_b − ρ_a) F_ab with F_ab = W'/r ≤ 0, which
+//! moves density from denser to lighter neighbours. Only between fluid particles.
+
+use super::Ctx;
+
+/// D_a (kg/m³/s) for the carried density `rho`.
+pub fn rate(c: &Ctx, rho: &[f64], delta: f64, c0: f64, a: usize, row: std::ops::Range<usize>) -> f64 {
+    let p = c.p;
+    if !p.is_fluid(a) || delta == 0.0 {
+        return 0.0;
+    }
+    let mut s = 0.0;
+    for k in row {
+        let b = c.nl.indices[k] as usize;
+        if p.is_fluid(b) {
+            s += p.mass[b] / rho[b] * (rho[b] - rho[a]) * c.pairs.f[k];
+        }
+    }
+    -2.0 * delta * p.h[a] * c0 * s
+}

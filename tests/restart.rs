@@ -1,0 +1,164 @@
+//! Checkpoint/restart continues bit for bit: a run killed with SIGKILL and
+//! resumed (in a new process, with another thread count) ends in exactly the
+//! state of the run that never stopped; 20 kills at random moments, many
+//! during checkpoint writing, always leave a valid checkpoint to resume from.
+
+use sphfsi_io::checkpoint::{self as ck, Snapshot};
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Stdio};
+use std::time::{Duration, Instant};
+
+const BIN: &str = env!("CARGO_BIN_EXE_sphfsi");
+
+/// A small Taylor–Green case (20 × 20, shifting on) with a fixed step, 80
+/// steps in all, and a checkpoint after every step.
+fn case_file(dir: &Path) -> PathBuf {
+    let base = std::fs::read_to_string(Path::new(env!("CARGO_MANIFEST_DIR")).join("cases/taylor_green.toml")).unwrap();
+    let text = base
+        .replace("dx = 0.02", "dx = 0.05")
+        .replace("t_end = 2.0", "t_end = 0.4\ndt = 0.005")
+        .replace("every = 0.1", "every = 0.1\nvtk = false")
+        + "\n[checkpoint]\nevery_steps = 1\nkeep = 2\n";
+    let path = dir.join("tg_small.toml");
+    std::fs::write(&path, text).unwrap();
+    path
+}
+
+fn scratch(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("sphfsi-restart-{}-{name}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+fn spawn(args: &[&str]) -> Child {
+    Command::new(BIN).args(args).stdout(Stdio::null()).stderr(Stdio::null()).spawn().expect("spawn sphfsi")
+}
+
+fn run_to_end(args: &[&str]) {
+    let st = Command::new(BIN).args(args).output().expect("run sphfsi");
+    assert!(st.status.success(), "sphfsi {args:?} failed: {}", String::from_utf8_lossy(&st.stderr));
+}
+
+fn final_snapshot(out: &Path) -> Snapshot {
+    let rec = ck::newest_valid(&out.join("checkpoints")).unwrap();
+    rec.newest.expect("a final checkpoint").1
+}
+
+fn assert_bit_identical(a: &Snapshot, b: &Snapshot) {
+    assert_eq!(a.step, b.step, "step");
+    assert_eq!(a.t.to_bits(), b.t.to_bits(), "t");
+    assert_eq!(a.f64_arrays.len(), b.f64_arrays.len());
+    for (x, y) in a.f64_arrays.iter().zip(&b.f64_arrays) {
+        assert_eq!(x.name, y.name);
+        let same = x.data.iter().zip(&y.data).all(|(p, q)| p.to_bits() == q.to_bits());
+        assert!(same && x.data.len() == y.data.len(), "field `{}` differs after the restart", x.name);
+    }
+    assert_eq!(a.u32_arrays, b.u32_arrays);
+    assert_eq!(a.u64_scalars, b.u64_scalars);
+    let bits = |s: &Snapshot| s.f64_scalars.iter().map(|(n, v)| (n.clone(), v.to_bits())).collect::<Vec<_>>();
+    assert_eq!(bits(a), bits(b));
+}
+
+fn newest_step(out: &Path) -> Option<u64> {
+    ck::list(&out.join("checkpoints")).last().and_then(|p| ck::inspect(p).ok()).map(|h| h.step)
+}
+
+/// The uninterrupted reference run (1 thread).
+fn reference(dir: &Path, case: &Path) -> Snapshot {
+    let out = dir.join("reference");
+    run_to_end(&["run", case.to_str().unwrap(), "--out", out.to_str().unwrap(), "--threads", "1", "--quiet"]);
+    final_snapshot(&out)
+}
+
+#[test]
+fn sigkill_and_resume_is_bit_exact_across_thread_counts() {
+    let dir = scratch("kill");
+    let case = case_file(&dir);
+    let want = reference(&dir, &case);
+    assert_eq!(want.step, 80);
+    let out = dir.join("killed");
+    let mut child =
+        spawn(&["run", case.to_str().unwrap(), "--out", out.to_str().unwrap(), "--threads", "1", "--quiet"]);
+    let t0 = Instant::now();
+    while newest_step(&out).is_none_or(|s| s < 40) {
+        assert!(t0.elapsed() < Duration::from_secs(60), "no checkpoint at step 40 within a minute");
+        if child.try_wait().unwrap().is_some() {
+            break;
+        }
+        std::thread::sleep(Duration::from_millis(2));
+    }
+    child.kill().unwrap(); // SIGKILL
+    child.wait().unwrap();
+    let at = newest_step(&out).unwrap();
+    eprintln!("killed after a checkpoint at step {at}; resuming with 2 threads");
+    run_to_end(&["resume", out.to_str().unwrap(), "--threads", "2", "--quiet"]);
+    assert_bit_identical(&want, &final_snapshot(&out));
+    // The diagnostics have one row per output time, none duplicated by the restart.
+    let diag = std::fs::read_to_string(out.join("diagnostics.csv")).unwrap();
+    let times: Vec<&str> = diag.lines().skip(1).map(|l| l.split(',').next().unwrap()).collect();
+    let mut uniq = times.clone();
+    uniq.dedup();
+    assert_eq!(times, uniq, "duplicate rows in diagnostics.csv after the restart");
+    assert_eq!(times.len(), 5, "rows at t = 0, 0.1, 0.2, 0.3, 0.4");
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn twenty_random_kills_always_leave_a_valid_checkpoint() {
+    let dir = scratch("twenty");
+    let case = case_file(&dir);
+    let want = reference(&dir, &case);
+    let out = dir.join("run");
+    let mut seed: u64 = 0x9e3779b97f4a7c15;
+    let mut started = false;
+    let mut kills = 0;
+    while kills < 20 {
+        let mut child = if !started {
+            spawn(&["run", case.to_str().unwrap(), "--out", out.to_str().unwrap(), "--quiet"])
+        } else {
+            spawn(&["resume", out.to_str().unwrap(), "--quiet"])
+        };
+        seed = seed.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+        std::thread::sleep(Duration::from_millis(10 + (seed >> 58)));
+        let finished = child.try_wait().unwrap().is_some();
+        child.kill().ok();
+        child.wait().unwrap();
+        if finished && newest_step(&out) == Some(80) {
+            break;
+        }
+        kills += 1;
+        if newest_step(&out).is_some() {
+            started = true;
+            let rec = ck::newest_valid(&out.join("checkpoints")).unwrap();
+            assert!(rec.newest.is_some(), "kill {kills}: no valid checkpoint left");
+        } else {
+            // Killed before the first checkpoint: start again from scratch.
+            let _ = std::fs::remove_dir_all(&out);
+        }
+    }
+    eprintln!("{kills} kills; finishing the run");
+    run_to_end(&["resume", out.to_str().unwrap(), "--quiet"]);
+    assert_bit_identical(&want, &final_snapshot(&out));
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn resume_refuses_a_changed_case_and_accepts_a_new_end_time() {
+    let dir = scratch("changed");
+    let case = case_file(&dir);
+    let out = dir.join("run");
+    run_to_end(&["run", case.to_str().unwrap(), "--out", out.to_str().unwrap(), "--quiet", "--t-end", "0.05"]);
+    let text = std::fs::read_to_string(out.join("case.toml")).unwrap();
+    std::fs::write(out.join("case.toml"), text.replace("viscosity = 0.01", "viscosity = 0.02")).unwrap();
+    let r = Command::new(BIN).args(["resume", out.to_str().unwrap(), "--quiet"]).output().unwrap();
+    assert!(!r.status.success());
+    let msg = String::from_utf8_lossy(&r.stderr);
+    assert!(msg.contains("materials") && msg.contains("only [time] t_end"), "{msg}");
+    std::fs::write(out.join("case.toml"), text.replace("t_end = 0.4", "t_end = 0.1")).unwrap();
+    let r = Command::new(BIN).args(["resume", out.to_str().unwrap()]).output().unwrap();
+    assert!(r.status.success(), "{}", String::from_utf8_lossy(&r.stderr));
+    assert!(String::from_utf8_lossy(&r.stderr).contains("[time] t_end 0.4 -> 0.1"));
+    assert_eq!(final_snapshot(&out).step, 20);
+    let _ = std::fs::remove_dir_all(&dir);
+}
