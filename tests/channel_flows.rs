@@ -87,3 +87,16 @@ fn wcsph_channels_40_across() {
         }
     }
 }
+
+/// The assembled CG step on the same channels.
+const CG: &str = "[pressure]\nsolver = \"cg\"\n[pressure.cg]\ntolerance = 1e-8\n";
+
+#[test]
+fn cg_channels_40_across() {
+    for couette_flow in [false, true] {
+        let e = channel_errors(40, couette_flow, &TAUS, CG);
+        for (tau, e) in TAUS.iter().zip(&e) {
+            assert!(*e <= 0.01, "cg, couette={couette_flow}, 40 across, tau = {tau}: Linf/V0 = {e} > 1 %");
+        }
+    }
+}

@@ -1192,41 +1192,47 @@ mod tests {
         assert!(rel_diff(&pp, &pc) < 1e-9);
     }
 
-    /// Timings at 10⁴ and 10⁵ unknowns: `cargo test --release -- --ignored --nocapture cg_timings`.
+    /// Timings at 10⁴ (and with CG_TIMINGS_LARGE=1 also 10⁵) unknowns:
+    /// `cargo test --release -- --ignored --nocapture cg_timings`. The
+    /// variants run interleaved, round after round, and the fastest solve of
+    /// each is kept (the machine is shared).
     #[test]
     #[ignore]
     fn cg_timings() {
-        let sides: &[usize] = if std::env::var_os("CG_TIMINGS_LARGE").is_some() { &[100, 316] } else { &[100] };
+        let large = std::env::var_os("CG_TIMINGS_LARGE").is_some();
+        let sides: &[usize] = if large { &[100, 316] } else { &[100] };
+        let one = rayon::ThreadPoolBuilder::new().num_threads(1).build().unwrap();
+        let variants =
+            [(CgMethod::Pcg, false), (CgMethod::Pcg, true), (CgMethod::FaerCg, false), (CgMethod::Cholesky, false)];
         for &side in sides {
             for periodic in [false, true] {
                 let s = lattice(side, side, periodic, 0.4, 13);
-                let one = rayon::ThreadPoolBuilder::new().num_threads(1).build().unwrap();
-                for (method, seq) in [
-                    (CgMethod::Pcg, false),
-                    (CgMethod::Pcg, true),
-                    (CgMethod::FaerCg, false),
-                    (CgMethod::Cholesky, false),
-                ] {
-                    let mut cg = ConjugateGradient::new(settings(method, 1e-8));
-                    let mut p = vec![0.0; s.rhs.len()];
-                    let mut best: Option<CgReport> = None;
-                    for _ in 0..if side < 200 { 7 } else { 2 } {
+                let mut solvers: Vec<ConjugateGradient> =
+                    variants.iter().map(|&(m, _)| ConjugateGradient::new(settings(m, 1e-8))).collect();
+                let mut best: Vec<Option<CgReport>> = vec![None; variants.len()];
+                let mut p = vec![0.0; s.rhs.len()];
+                for _round in 0..if side < 200 { 9 } else { 3 } {
+                    for (v, &(_, seq)) in variants.iter().enumerate() {
                         p.fill(0.0);
+                        let cg = &mut solvers[v];
                         if seq {
                             one.install(|| cg.solve(&s.problem(), &mut p)).unwrap();
                         } else {
                             cg.solve(&s.problem(), &mut p).unwrap();
                         }
                         let r = *cg.last_report();
-                        best = Some(match best {
+                        best[v] = Some(match best[v] {
                             Some(b) if b.solve_time <= r.solve_time => b,
                             _ => r,
                         });
                     }
-                    let r = best.unwrap();
+                }
+                for (&(method, seq), r) in variants.iter().zip(&best) {
+                    let r = r.unwrap();
                     let threads = if seq { 1 } else { rayon::current_num_threads() };
                     eprintln!(
-                        "n={} periodic={periodic} {method:?} ({threads} thr): {} it, rel {:.2e}, nnz {}, assembly {:.1} ms, solve {:.1} ms",
+                        "n={} periodic={periodic} {method:?} ({threads} thr): {} it, rel {:.2e}, nnz {}, \
+                         assembly {:.1} ms, solve {:.1} ms",
                         r.unknowns,
                         r.stats.iterations,
                         r.stats.relative_residual,
@@ -1235,6 +1241,21 @@ mod tests {
                         r.solve_time.as_secs_f64() * 1e3
                     );
                 }
+                // One "time step" later: rhs changed by ~1 %, warm start from the last pressure.
+                let mut cg = ConjugateGradient::new(CgSettings { warm_start: true, ..settings(CgMethod::Pcg, 1e-8) });
+                let mut p = vec![0.0; s.rhs.len()];
+                cg.solve(&s.problem(), &mut p).unwrap();
+                let mut next = lattice(side, side, periodic, 0.4, 13);
+                for (k, r) in next.rhs.iter_mut().enumerate() {
+                    *r *= 1.0 + 0.01 * (k as f64 * 0.001).sin();
+                }
+                let st = cg.solve(&next.problem(), &mut p).unwrap();
+                eprintln!(
+                    "n={} periodic={periodic} Pcg warm (1 % rhs change): {} it, solve {:.1} ms",
+                    cg.last_report().unknowns,
+                    st.iterations,
+                    cg.last_report().solve_time.as_secs_f64() * 1e3
+                );
             }
         }
     }
