@@ -19,6 +19,8 @@ pub struct RunProgress {
     /// Pressure iterations and step count at the last output (for the mean per interval).
     pub iters_at_output: u64,
     pub step_at_output: u64,
+    /// Number of VTK frames written (the next frame's file number).
+    pub frame: u64,
 }
 
 /// FNV-1a (64 bit) of the case text: identifies the case a checkpoint came from.
@@ -53,6 +55,7 @@ pub fn snapshot(sim: &Simulation, progress: &RunProgress) -> Snapshot {
         ("next_output".into(), progress.next_output),
         ("iters_at_output".into(), progress.iters_at_output),
         ("step_at_output".into(), progress.step_at_output),
+        ("frame".into(), progress.frame),
     ];
     s
 }
@@ -152,6 +155,7 @@ pub fn restore(snap: &Snapshot, case: Option<(&str, &str)>) -> Result<(Simulatio
         next_output: u("next_output")?,
         iters_at_output: u("iters_at_output")?,
         step_at_output: u("step_at_output")?,
+        frame: u("frame")?,
     };
     Ok((sim, progress))
 }

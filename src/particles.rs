@@ -13,13 +13,16 @@ pub enum Kind {
     Fluid = 0,
     /// Rigid wall: velocity prescribed, takes part in continuity and the pressure step.
     Wall = 1,
+    /// Elastic solid (hypo-elastic, Gray et al. 2001).
+    Solid = 2,
 }
 
 impl Kind {
     pub fn from_u32(k: u32) -> Kind {
         match k {
             0 => Kind::Fluid,
-            _ => Kind::Wall,
+            1 => Kind::Wall,
+            _ => Kind::Solid,
         }
     }
 }
@@ -117,6 +120,16 @@ particle_fields! {
         wall_ny: "1", false;
         /// Wall particles: distance behind the wall surface (m), d_b of eq. 29.
         wall_depth: "m", false;
+        /// Solids: deviatoric stress Sxx (Pa).
+        sxx: "Pa", true;
+        /// Solids: deviatoric stress Sxy (Pa).
+        sxy: "Pa", true;
+        /// Solids: deviatoric stress Syy (Pa).
+        syy: "Pa", true;
+        /// Solids: shear modulus G (Pa).
+        shear: "Pa", false;
+        /// Solids: bulk modulus K of the equation of state P = K(ρ/ρ0 − 1) (Pa).
+        bulk: "Pa", false;
     }
     u32 {
         /// Stable particle identity (unchanged by the sort).
@@ -125,8 +138,10 @@ particle_fields! {
         kind: "1", true;
         /// Index of the material in the case file.
         material: "1", true;
-        /// Index of the block (fluid or wall) the particle was created in.
+        /// Index of the block (fluid, wall or solid) the particle was created in; for solids, the body.
         block: "1", false;
+        /// 1 for particles whose motion is prescribed (clamped solid regions).
+        fixed: "1", true;
     }
 }
 
@@ -137,6 +152,15 @@ impl Particles {
 
     pub fn is_fluid(&self, i: usize) -> bool {
         self.kind[i] == Kind::Fluid as u32
+    }
+
+    pub fn is_solid(&self, i: usize) -> bool {
+        self.kind[i] == Kind::Solid as u32
+    }
+
+    /// Sound speed of a solid particle's equation of state, (K/ρ0)^½ (m/s).
+    pub fn solid_sound_speed(&self, i: usize) -> f64 {
+        (self.bulk[i] / self.rho0[i]).sqrt()
     }
 
     /// Reorder every field: after the call, slot k holds the particle that was at `perm[k]`.

@@ -17,6 +17,24 @@ pub struct Sample {
     pub p: f64,
 }
 
+/// The id of the particle whose initial position is nearest to `at` (ties: lowest id).
+pub fn tracer_id(p: &Particles, at: [f64; 2]) -> Option<u32> {
+    (0..p.len())
+        .map(|i| ((p.x0[i] - at[0]).hypot(p.y0[i] - at[1]), p.id[i]))
+        .min_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)))
+        .map(|(_, id)| id)
+}
+
+/// Columns of a tracer CSV.
+pub const TRACER_HEADER: [&str; 11] = ["t", "x", "y", "disp_x", "disp_y", "u", "v", "p", "sxx", "sxy", "syy"];
+
+/// The tracer row of particle `id` at time `t` (displacement minimum-image on periodic axes).
+pub fn tracer_row(p: &Particles, domain: &Domain, id: u32, t: f64) -> Option<[f64; 11]> {
+    let i = p.id.iter().position(|&k| k == id)?;
+    let (dx, dy) = (domain.min_image(0, p.x[i] - p.x0[i]), domain.min_image(1, p.y[i] - p.y0[i]));
+    Some([t, p.x[i], p.y[i], dx, dy, p.u[i], p.v[i], p.p[i], p.sxx[i], p.sxy[i], p.syy[i]])
+}
+
 /// The sample points of a probe, evenly spaced from `from` to `to`.
 pub fn points(spec: &ProbeSpec) -> Vec<[f64; 2]> {
     let n = spec.points.max(2);

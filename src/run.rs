@@ -184,6 +184,11 @@ fn drive(
         let w = open(&out.join(format!("probe_{}.csv", spec.name)), &["t", "x", "y", "u", "v", "p"])?;
         probe_files.push((probes::points(spec), w));
     }
+    let mut tracer_files = Vec::new();
+    for spec in &sim.case.tracer {
+        let id = probes::tracer_id(&sim.particles, spec.at).context("a tracer needs at least one particle")?;
+        tracer_files.push((id, open(&out.join(format!("tracer_{}.csv", spec.name)), &probes::TRACER_HEADER)?));
+    }
     let vtk = sim.case.output.vtk;
     let mut series = PvdSeries::open(&out, "particles")?;
     if !fresh {
@@ -194,7 +199,7 @@ fn drive(
     std::fs::create_dir_all(&ck_dir)?;
     let ck_spec = sim.case.checkpoint;
 
-    let mut write_outputs = |sim: &Simulation, iters_mean: f64, k: u64| -> anyhow::Result<()> {
+    let mut write_outputs = |sim: &Simulation, iters_mean: f64, frame: u64| -> anyhow::Result<()> {
         let _g = tracing::info_span!("output").entered();
         diag.row(&[
             sim.t,
@@ -211,8 +216,13 @@ fn drive(
                 w.row(&[sim.t, s.x, s.y, s.u, s.v, s.p])?;
             }
         }
+        for (id, w) in tracer_files.iter_mut() {
+            if let Some(row) = probes::tracer_row(&sim.particles, &domain, *id, sim.t) {
+                w.row(&row)?;
+            }
+        }
         if vtk {
-            output::write_frame(&out, &mut series, &sim.particles, sim.t, k)?;
+            output::write_frame(&out, &mut series, &sim.particles, &domain, sim.t, frame)?;
         }
         Ok(())
     };
@@ -223,6 +233,7 @@ fn drive(
     if fresh {
         write_outputs(&sim, 0.0, 0)?;
         progress.next_output = 1;
+        progress.frame = 1;
     }
 
     let stop = Arc::new(AtomicBool::new(false));
@@ -246,6 +257,9 @@ fn drive(
         if t_end - target <= 1e-9 * every {
             target = t_end;
         }
+        // An end time off the cadence gets its own frame but does not consume
+        // the cadence slot k (a later `resume --t-end` still outputs at k·every).
+        let on_cadence = (k as f64 * every - target).abs() <= 1e-9 * every;
         // Step to the next output time, checkpointing at the cadence; stop on a signal.
         let mut ck_error = None;
         let res = {
@@ -290,9 +304,13 @@ fn drive(
         }
         let steps = (sim.step - progress.step_at_output).max(1) as f64;
         let mean = (sim.pressure_iterations - progress.iters_at_output) as f64 / steps;
-        write_outputs(&sim, mean, k)?;
-        progress =
-            RunProgress { next_output: k + 1, iters_at_output: sim.pressure_iterations, step_at_output: sim.step };
+        write_outputs(&sim, mean, progress.frame)?;
+        progress = RunProgress {
+            next_output: if on_cadence { k + 1 } else { k },
+            iters_at_output: sim.pressure_iterations,
+            step_at_output: sim.step,
+            frame: progress.frame + 1,
+        };
     }
     bar.finish_and_clear();
     // Always leave a checkpoint: at the end, or where a signal stopped the run.

@@ -98,6 +98,14 @@ impl Simulation {
             }),
             sort_every: case.output.sort_every,
             beta_max: case.walls.beta_max,
+            solid: crate::physics::solid_momentum::SolidNumerics {
+                alpha: case.solid_numerics.alpha,
+                beta: case.solid_numerics.beta,
+                epsilon: case.solid_numerics.epsilon,
+                n: case.solid_numerics.n,
+                damping: case.solid_numerics.damping,
+                gradient_correction: case.solid_numerics.gradient_correction,
+            },
         };
         let solver = make_solver(&case, case.pressure.solver)
             .map_err(|m| SetupError::Solver { file: file.to_string(), message: m })?;
@@ -151,7 +159,15 @@ impl Simulation {
         let nu_max = (0..p.len()).filter(|&i| p.is_fluid(i)).map(|i| p.mu[i] / p.rho0[i]).fold(0.0, f64::max);
         let speed = max_speed(p).max(self.speed_hint);
         let c0 = self.stepper.solver.equation_of_state().map(|e| e.sound_speed).unwrap_or(0.0);
-        DtLimits::new(&self.dt_coefficients, h_min, nu_max, speed, self.stepper.settings.body_force.max_abs(), c0)
+        let mut lim =
+            DtLimits::new(&self.dt_coefficients, h_min, nu_max, speed, self.stepper.settings.body_force.max_abs(), c0);
+        // Elastic waves: Δt ≤ C_u h/c_p, c_p = ((K + 4G/3)/ρ0)^½ (P-wave speed), over the solid particles.
+        let elastic = (0..p.len())
+            .filter(|&i| p.is_solid(i))
+            .map(|i| self.dt_coefficients.cfl * p.h[i] / ((p.bulk[i] + 4.0 * p.shear[i] / 3.0) / p.rho0[i]).sqrt())
+            .fold(f64::INFINITY, f64::min);
+        lim.elastic = elastic;
+        lim
     }
 
     /// The step the rule gives now.

@@ -12,7 +12,10 @@ use crate::neighbours::{Domain, NeighbourError, NeighbourList, NeighbourSearch};
 use crate::pairs::{Pairs, gather};
 use crate::particles::{Kind, Particles};
 use crate::physics::body_force::BodyForce;
-use crate::physics::{Ctx, continuity, density_diffusion, poisson, pressure_gradient, shifting, viscous};
+use crate::physics::solid_momentum::{self, SolidNumerics};
+use crate::physics::{
+    Ctx, continuity, density_diffusion, elastic_stress, poisson, pressure_gradient, shifting, viscous,
+};
 use rayon::prelude::*;
 use sphfsi_solvers::{PoissonOperator, PressureProblem, PressureSolver, SolveError, SolveStats};
 
@@ -27,6 +30,8 @@ pub struct StepSettings {
     pub sort_every: u64,
     /// Cap β_max of the ghost-velocity factor (eq. 29).
     pub beta_max: f64,
+    /// Artificial viscosity, artificial stress and damping of elastic solids.
+    pub solid: SolidNumerics,
 }
 
 /// Per-step scratch arrays (rebuilt each step; not state).
@@ -38,6 +43,10 @@ pub struct Scratch {
     acc: Vec<[f64; 2]>,
     drho: Vec<f64>,
     diffusion: Vec<f64>,
+    rho_base: Vec<f64>,
+    art: Vec<[f64; 3]>,
+    sound: Vec<f64>,
+    sdot: Vec<[f64; 3]>,
     coeff: Vec<f64>,
     rhs: Vec<f64>,
     dirichlet: Vec<bool>,
@@ -137,16 +146,42 @@ impl Stepper {
         s.dirichlet.resize(n, false);
         s.u_hat.resize(n, [0.0; 2]);
 
-        // 2. Prediction: viscous term (eq. 17, ghost velocities eq. 29) and body
-        //    force; provisional velocity (eq. 18). Walls keep their prescribed velocity.
+        // 2. Prediction: viscous term (eq. 17, ghost velocities eq. 29) for the
+        //    fluid, the divergence of the deviatoric stress with artificial
+        //    viscosity and stress (eq. 15) for solids, and the body force;
+        //    provisional velocity (eq. 18). Walls and clamped solids keep their
+        //    prescribed velocity.
+        let has_solid = p.kind.contains(&(Kind::Solid as u32));
         {
             let _g = tracing::info_span!("prediction").entered();
             let c = Ctx { p, nl: &self.nl, pairs: &self.pairs };
             let beta_max = self.settings.beta_max;
-            gather(&self.nl, &mut s.acc, |a, row| viscous::acceleration(&c, beta_max, a, row));
+            let num = self.settings.solid;
+            if has_solid {
+                s.art.resize(n, [0.0; 3]);
+                s.sound.resize(n, 0.0);
+                for i in 0..n {
+                    if p.is_solid(i) {
+                        let sigma = [p.sxx[i] - p.p[i], p.sxy[i], p.syy[i] - p.p[i]];
+                        s.art[i] = solid_momentum::artificial_stress(num.epsilon, sigma, p.rho[i]);
+                        s.sound[i] = p.solid_sound_speed(i);
+                    }
+                }
+            }
+            let (art, sound) = (&s.art, &s.sound);
+            gather(&self.nl, &mut s.acc, |a, row| {
+                if c.p.is_solid(a) {
+                    solid_momentum::acceleration(&c, &num, art, sound, a, row)
+                } else {
+                    viscous::acceleration(&c, beta_max, a, row)
+                }
+            });
             let g = self.settings.body_force.at(t);
             for i in 0..n {
-                if p.is_fluid(i) {
+                if p.fixed[i] != 0 {
+                    s.u_t[i] = 0.0;
+                    s.v_t[i] = 0.0;
+                } else if p.is_fluid(i) || p.is_solid(i) {
                     s.u_t[i] = p.u[i] + dt * (s.acc[i][0] + g[0]);
                     s.v_t[i] = p.v[i] + dt * (s.acc[i][1] + g[1]);
                 } else {
@@ -161,12 +196,17 @@ impl Stepper {
         //    only this predictor, evaluated on the neighbours of xⁿ. Projection:
         //    from ρ0 (the step starts uncompressed). Weakly compressible: from the
         //    carried ρⁿ, plus δ-SPH density diffusion.
+        //    Solids always carry their density (equation-of-state pressure).
         let eos = self.solver.equation_of_state();
         {
             let _g = tracing::info_span!("continuity").entered();
+            s.rho_base.resize(n, 0.0);
+            for i in 0..n {
+                s.rho_base[i] = if eos.is_some() || p.is_solid(i) { p.rho[i] } else { p.rho0[i] };
+            }
             let c = Ctx { p, nl: &self.nl, pairs: &self.pairs };
             let (u_t, v_t) = (&s.u_t, &s.v_t);
-            let base = if eos.is_some() { &p.rho } else { &p.rho0 };
+            let base = &s.rho_base;
             gather(&self.nl, &mut s.drho, |a, row| continuity::density_rate(&c, base, u_t, v_t, a, row));
             s.diffusion.resize(n, 0.0);
             match eos {
@@ -209,8 +249,9 @@ impl Stepper {
                 poisson::coefficients(&c, rho_t, a, row, out);
             });
             for i in 0..n {
-                s.rhs[i] = poisson::rhs(s.rho_t[i], p.rho0[i], dt);
-                s.dirichlet[i] = false;
+                let solid = p.is_solid(i);
+                s.rhs[i] = if solid { 0.0 } else { poisson::rhs(s.rho_t[i], p.rho0[i], dt) };
+                s.dirichlet[i] = solid;
             }
             let problem = PressureProblem {
                 op: PoissonOperator { offsets: &nl.offsets, indices: &nl.indices, coeff: &s.coeff },
@@ -222,6 +263,14 @@ impl Stepper {
             check_finite(step, t, "pressure", p, &[("pressure", &p.p)])?;
             stats
         };
+        // Solids: P = K (ρ̃/ρ0 − 1) (Gray et al. 2001), whatever the fluid's pressure step.
+        if has_solid {
+            for i in 0..n {
+                if p.is_solid(i) {
+                    p.p[i] = p.bulk[i] * (s.rho_t[i] / p.rho0[i] - 1.0);
+                }
+            }
+        }
 
         // 5. Correction: û (eq. 25), u^{n+1} = ũ + û (eq. 26), positions by the
         //    central difference from xⁿ (eq. 27). The density field records
@@ -232,7 +281,7 @@ impl Stepper {
             let c = Ctx { p, nl: &self.nl, pairs: &self.pairs };
             let (pr, rho_t) = (&p.p, &s.rho_t);
             gather(&self.nl, &mut s.u_hat, |a, row| {
-                if c.p.is_fluid(a) {
+                if (c.p.is_fluid(a) || c.p.is_solid(a)) && c.p.fixed[a] == 0 {
                     pressure_gradient::pressure_velocity(&c, pr, rho_t, dt, a, row)
                 } else {
                     [0.0, 0.0]
@@ -243,15 +292,31 @@ impl Stepper {
                 s.v_t[i] += s.u_hat[i][1];
             }
             let (u1, v1) = (&s.u_t, &s.v_t);
-            let base = if eos.is_some() { &p.rho } else { &p.rho0 };
+            let base = &s.rho_base;
             gather(&self.nl, &mut s.drho, |a, row| continuity::density_rate(&c, base, u1, v1, a, row));
+            // Deviatoric stress with the new velocity (eq. 5): symplectic in (u, S).
+            if has_solid {
+                let kgc = self.settings.solid.gradient_correction;
+                s.sdot.resize(n, [0.0; 3]);
+                gather(&self.nl, &mut s.sdot, |a, row| {
+                    elastic_stress::stress_rate(&c, c.p.shear[a], kgc, u1, v1, a, row)
+                });
+            }
             for i in 0..n {
                 p.x[i] += 0.5 * dt * (p.u[i] + s.u_t[i]);
                 p.y[i] += 0.5 * dt * (p.v[i] + s.v_t[i]);
                 p.u[i] = s.u_t[i];
                 p.v[i] = s.v_t[i];
-                let base = if eos.is_some() { p.rho[i] } else { p.rho0[i] };
-                p.rho[i] = base + dt * (s.drho[i] + s.diffusion[i]);
+                p.rho[i] = s.rho_base[i] + dt * (s.drho[i] + s.diffusion[i]);
+            }
+            if has_solid {
+                for i in 0..n {
+                    if p.is_solid(i) {
+                        p.sxx[i] += dt * s.sdot[i][0];
+                        p.sxy[i] += dt * s.sdot[i][1];
+                        p.syy[i] += dt * s.sdot[i][2];
+                    }
+                }
             }
             check_finite(step, t, "correction", p, &[("u", &p.u), ("v", &p.v), ("x", &p.x), ("y", &p.y)])?;
         }

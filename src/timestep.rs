@@ -26,6 +26,8 @@ pub struct DtLimits {
     pub advective: f64,
     pub body_force: f64,
     pub acoustic: f64,
+    /// Elastic-wave limit of the solids (set by the caller; ∞ without solids).
+    pub elastic: f64,
 }
 
 impl DtLimits {
@@ -37,10 +39,11 @@ impl DtLimits {
             advective: lim(c.cfl * h_min, speed_max),
             body_force: if force_max > 0.0 { c.force * (h_min / force_max).sqrt() } else { f64::INFINITY },
             acoustic: lim(c.cfl * h_min, sound_speed),
+            elastic: f64::INFINITY,
         }
     }
     pub fn min(&self) -> f64 {
-        self.viscous.min(self.advective).min(self.body_force).min(self.acoustic)
+        self.viscous.min(self.advective).min(self.body_force).min(self.acoustic).min(self.elastic)
     }
     /// Name of the limit that binds.
     pub fn binding(&self) -> &'static str {
@@ -51,8 +54,10 @@ impl DtLimits {
             "advective (CFL)"
         } else if m == self.body_force {
             "body force"
-        } else {
+        } else if m == self.acoustic {
             "acoustic"
+        } else {
+            "elastic waves"
         }
     }
 }
@@ -64,11 +69,12 @@ impl std::fmt::Display for DtLimits {
         };
         write!(
             f,
-            "viscous {}, advective {}, body force {}, acoustic {} -> {} binds",
+            "viscous {}, advective {}, body force {}, acoustic {}, elastic {} -> {} binds",
             show(self.viscous),
             show(self.advective),
             show(self.body_force),
             show(self.acoustic),
+            show(self.elastic),
             self.binding()
         )
     }

@@ -38,11 +38,11 @@
 
 use crate::{PressureProblem, PressureSolver, SolveError, SolveStats, reduce};
 use faer::dyn_stack::{MemBuffer, MemStack};
-use faer::linalg::solvers::Solve;
 use faer::matrix_free::InitialGuessStatus;
 use faer::matrix_free::conjugate_gradient::{CgError, CgParams, conjugate_gradient, conjugate_gradient_scratch};
-use faer::sparse::{SparseColMat, SparseRowMat, SymbolicSparseColMat, SymbolicSparseRowMat};
-use faer::{Col, Mat, Par, Side};
+use faer::sparse::linalg::cholesky::factorize_symbolic_cholesky;
+use faer::sparse::{SparseColMat, SparseColMatRef, SparseRowMat, SymbolicSparseColMat, SymbolicSparseRowMat};
+use faer::{Col, Conj, Mat, Par, Side};
 use rayon::prelude::*;
 use std::time::{Duration, Instant};
 
@@ -62,7 +62,7 @@ pub enum CgMethod {
     Pcg,
     /// faer's (block) CG with the same Jacobi preconditioner, `Par::Seq`: a cross-check.
     FaerCg,
-    /// faer's sparse Cholesky (LLᵀ, AMD ordering): direct.
+    /// faer's sparse Cholesky (LLᵀ, AMD ordering, `Par::Seq`): direct.
     Cholesky,
 }
 
@@ -609,14 +609,38 @@ fn faer_cg(sys: &System, x: &mut [f64], tol: f64, max_iterations: u32, w: &mut W
     Ok(Outcome { iterations, relative_residual: rel, converged: rel <= tol })
 }
 
-/// Direct solve by faer's sparse LLᵀ. In the singular case the first unknown
-/// is pinned (P = 0 there: its row and column are dropped); the caller removes
-/// the weighted mean afterwards.
+/// LLᵀ of S (faer's sparse Cholesky, AMD ordering, no regularisation) and a
+/// solve in place, sequential (`Par::Seq`): faer's parallel supernodal
+/// factorisation gave results that differ in the last bits between 1 and 2
+/// threads.
+fn llt_solve(a: SparseColMatRef<'_, u32, f64>, rhs: &mut Mat<f64>) -> Result<(), SolveError> {
+    let fail = |e: String| SolveError::Malformed(format!("sparse Cholesky failed ({e}): S is not positive definite"));
+    let par = Par::Seq;
+    let symbolic = factorize_symbolic_cholesky(a.symbolic(), Side::Lower, Default::default(), Default::default())
+        .map_err(|e| fail(format!("{e:?}")))?;
+    let mut l_values = vec![0.0; symbolic.len_val()];
+    let mut mem = MemBuffer::new(symbolic.factorize_numeric_llt_scratch::<f64>(par, Default::default()));
+    let llt = symbolic
+        .factorize_numeric_llt(
+            &mut l_values,
+            a,
+            Side::Lower,
+            Default::default(),
+            par,
+            MemStack::new(&mut mem),
+            Default::default(),
+        )
+        .map_err(|e| fail(format!("{e:?}")))?;
+    let mut mem = MemBuffer::new(symbolic.solve_in_place_scratch::<f64>(rhs.ncols(), par));
+    llt.solve_in_place_with_conj(Conj::No, rhs.as_mut(), par, MemStack::new(&mut mem));
+    Ok(())
+}
+
+/// Direct solve of S x = b by sparse LLᵀ. In the singular case the first
+/// unknown is pinned (P = 0 there: its row and column are dropped); the caller
+/// removes the weighted mean afterwards.
 fn cholesky(sys: &System, x: &mut [f64], w: &mut Work) -> Result<Outcome, SolveError> {
     let n = sys.n();
-    let fail = |e: faer::sparse::linalg::LltError| {
-        SolveError::Malformed(format!("sparse Cholesky failed ({e}): the operator is not positive definite"))
-    };
     if sys.singular && n == 1 {
         x[0] = 0.0;
     } else if sys.singular {
@@ -636,18 +660,15 @@ fn cholesky(sys: &System, x: &mut [f64], w: &mut Work) -> Result<Outcome, SolveE
             p2.push(i2.len() as u32);
         }
         let a = SparseColMat::new(SymbolicSparseColMat::new_checked(n - 1, n - 1, p2, None, i2), v2);
-        let llt = a.sp_cholesky(Side::Lower).map_err(fail)?;
         let mut rhs = Mat::<f64>::from_fn(n - 1, 1, |i, _| sys.b[i + 1]);
-        llt.solve_in_place(rhs.as_mut());
+        llt_solve(a.as_ref(), &mut rhs)?;
         x[0] = 0.0;
         for i in 1..n {
             x[i] = rhs[(i - 1, 0)];
         }
     } else {
-        let a = sys.mat.as_ref().transpose();
-        let llt = a.sp_cholesky(Side::Lower).map_err(fail)?;
         let mut rhs = Mat::<f64>::from_fn(n, 1, |i, _| sys.b[i]);
-        llt.solve_in_place(rhs.as_mut());
+        llt_solve(sys.mat.as_ref().transpose(), &mut rhs)?;
         for (i, xi) in x.iter_mut().enumerate() {
             *xi = rhs[(i, 0)];
         }
@@ -1063,14 +1084,20 @@ mod tests {
         }
     }
 
-    /// Identical bits with 1- and 2-thread pools (fixed-block reductions, row gathers).
+    /// Identical bits with 1- and 2-thread pools (fixed-block reductions, row
+    /// gathers; faer's CG and Cholesky run with `Par::Seq`).
     #[test]
-    fn pcg_is_thread_count_independent() {
-        for s in [lattice(64, 64, false, 0.4, 7), lattice(64, 64, true, 0.4, 8)] {
+    fn results_are_thread_count_independent() {
+        for (method, s) in [
+            (CgMethod::Pcg, lattice(64, 64, false, 0.4, 7)),
+            (CgMethod::Pcg, lattice(64, 64, true, 0.4, 8)),
+            (CgMethod::FaerCg, lattice(64, 64, true, 0.4, 8)),
+            (CgMethod::Cholesky, lattice(100, 100, true, 0.4, 8)),
+        ] {
             let run = |threads: usize| {
                 let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
                 pool.install(|| {
-                    let mut cg = ConjugateGradient::new(settings(CgMethod::Pcg, 1e-10));
+                    let mut cg = ConjugateGradient::new(settings(method, 1e-10));
                     let mut p = vec![0.0; s.rhs.len()];
                     let st = cg.solve(&s.problem(), &mut p).unwrap();
                     (p, st, cg.residual_history().to_vec())
@@ -1078,7 +1105,7 @@ mod tests {
             };
             let (p1, st1, h1) = run(1);
             let (p2, st2, h2) = run(2);
-            assert!(st1.converged && st1.iterations > 10);
+            assert!(st1.converged && (st1.iterations > 10 || method == CgMethod::Cholesky));
             assert_eq!(st1, st2);
             assert!(p1.iter().zip(&p2).all(|(a, b)| a.to_bits() == b.to_bits()));
             assert!(h1.iter().zip(&h2).all(|(a, b)| a.to_bits() == b.to_bits()) && h1.len() == h2.len());
@@ -1190,73 +1217,5 @@ mod tests {
         let (pp, sp) = solve_with(&iso, settings(CgMethod::Pcg, 1e-10));
         assert!(st.converged && sp.converged && pc[a] == 0.0 && pp[a] == 0.0);
         assert!(rel_diff(&pp, &pc) < 1e-9);
-    }
-
-    /// Timings at 10⁴ (and with CG_TIMINGS_LARGE=1 also 10⁵) unknowns:
-    /// `cargo test --release -- --ignored --nocapture cg_timings`. The
-    /// variants run interleaved, round after round, and the fastest solve of
-    /// each is kept (the machine is shared).
-    #[test]
-    #[ignore]
-    fn cg_timings() {
-        let large = std::env::var_os("CG_TIMINGS_LARGE").is_some();
-        let sides: &[usize] = if large { &[100, 316] } else { &[100] };
-        let one = rayon::ThreadPoolBuilder::new().num_threads(1).build().unwrap();
-        let variants =
-            [(CgMethod::Pcg, false), (CgMethod::Pcg, true), (CgMethod::FaerCg, false), (CgMethod::Cholesky, false)];
-        for &side in sides {
-            for periodic in [false, true] {
-                let s = lattice(side, side, periodic, 0.4, 13);
-                let mut solvers: Vec<ConjugateGradient> =
-                    variants.iter().map(|&(m, _)| ConjugateGradient::new(settings(m, 1e-8))).collect();
-                let mut best: Vec<Option<CgReport>> = vec![None; variants.len()];
-                let mut p = vec![0.0; s.rhs.len()];
-                for _round in 0..if side < 200 { 9 } else { 3 } {
-                    for (v, &(_, seq)) in variants.iter().enumerate() {
-                        p.fill(0.0);
-                        let cg = &mut solvers[v];
-                        if seq {
-                            one.install(|| cg.solve(&s.problem(), &mut p)).unwrap();
-                        } else {
-                            cg.solve(&s.problem(), &mut p).unwrap();
-                        }
-                        let r = *cg.last_report();
-                        best[v] = Some(match best[v] {
-                            Some(b) if b.solve_time <= r.solve_time => b,
-                            _ => r,
-                        });
-                    }
-                }
-                for (&(method, seq), r) in variants.iter().zip(&best) {
-                    let r = r.unwrap();
-                    let threads = if seq { 1 } else { rayon::current_num_threads() };
-                    eprintln!(
-                        "n={} periodic={periodic} {method:?} ({threads} thr): {} it, rel {:.2e}, nnz {}, \
-                         assembly {:.1} ms, solve {:.1} ms",
-                        r.unknowns,
-                        r.stats.iterations,
-                        r.stats.relative_residual,
-                        r.nonzeros,
-                        r.assembly_time.as_secs_f64() * 1e3,
-                        r.solve_time.as_secs_f64() * 1e3
-                    );
-                }
-                // One "time step" later: rhs changed by ~1 %, warm start from the last pressure.
-                let mut cg = ConjugateGradient::new(CgSettings { warm_start: true, ..settings(CgMethod::Pcg, 1e-8) });
-                let mut p = vec![0.0; s.rhs.len()];
-                cg.solve(&s.problem(), &mut p).unwrap();
-                let mut next = lattice(side, side, periodic, 0.4, 13);
-                for (k, r) in next.rhs.iter_mut().enumerate() {
-                    *r *= 1.0 + 0.01 * (k as f64 * 0.001).sin();
-                }
-                let st = cg.solve(&next.problem(), &mut p).unwrap();
-                eprintln!(
-                    "n={} periodic={periodic} Pcg warm (1 % rhs change): {} it, solve {:.1} ms",
-                    cg.last_report().unknowns,
-                    st.iterations,
-                    cg.last_report().solve_time.as_secs_f64() * 1e3
-                );
-            }
-        }
     }
 }

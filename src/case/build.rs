@@ -127,6 +127,26 @@ pub fn particles(case: &CaseFile) -> Result<Particles, WallNormalError> {
         }
     }
     let nf = case.fluid.len();
+    let nw = case.wall.len();
+    for (si, b) in case.solid.iter().enumerate() {
+        let m = &case.materials[&b.material];
+        let sdx = b.dx.unwrap_or(dx);
+        let (eu, ev) = (value(&b.velocity[0]), value(&b.velocity[1]));
+        for (x, y) in lattice(b.x, b.y, sdx) {
+            let i = add(&mut p, x, y, m, Kind::Solid, mat_index(&b.material), (nf + nw + si) as u32);
+            p.mass[i] = m.density * sdx * sdx;
+            p.h[i] = sdx * case.particles.h_over_dx;
+            p.shear[i] = m.shear_modulus.unwrap_or(0.0);
+            p.bulk[i] = m.bulk_modulus.unwrap_or(0.0);
+            let clamped = b.clamp.iter().any(|c| x >= c[0] && x <= c[1] && y >= c[2] && y <= c[3]);
+            if clamped {
+                p.fixed[i] = 1;
+            } else {
+                p.u[i] = eu.eval(x, y);
+                p.v[i] = ev.eval(x, y);
+            }
+        }
+    }
     for (wi, w) in case.wall.iter().enumerate() {
         let m = &case.materials[&w.material];
         let faces = match w.normal {

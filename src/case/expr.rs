@@ -1,6 +1,7 @@
 //! A small expression language for initial fields in case files:
 //! numbers, the variables `x`, `y` (m), the constant `pi`, + − * / ^,
-//! parentheses, and sin, cos, tan, exp, sqrt, abs, tanh, cosh, sinh.
+//! parentheses, and sin, cos, tan, exp, sqrt, abs, tanh, cosh, sinh, and
+//! step (Heaviside: 1 for a positive argument, else 0).
 //! Parsed once (recursive descent) into a tree, evaluated per particle.
 
 #[derive(Clone, Debug)]
@@ -186,9 +187,10 @@ impl Parser {
                         "tanh" => f64::tanh,
                         "sinh" => f64::sinh,
                         "cosh" => f64::cosh,
+                        "step" => |v: f64| if v > 0.0 { 1.0 } else { 0.0 },
                         _ => {
                             return Err(format!(
-                                "unknown name `{name}` (expected x, y, pi or one of sin cos tan exp sqrt abs tanh sinh cosh)"
+                                "unknown name `{name}` (expected x, y, pi or one of sin cos tan exp sqrt abs tanh sinh cosh step)"
                             ));
                         }
                     };

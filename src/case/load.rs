@@ -135,6 +135,12 @@ impl Validator<'_> {
             let t = format!("materials.{name}");
             let loc = Loc { table: &t, index: None };
             self.positive(loc, "density", m.density, "kg/m³")?;
+            if let Some(g) = m.shear_modulus {
+                self.positive(loc, "shear_modulus", g, "Pa")?;
+            }
+            if let Some(k) = m.bulk_modulus {
+                self.positive(loc, "bulk_modulus", k, "Pa")?;
+            }
             if !(m.viscosity.is_finite() && m.viscosity >= 0.0) {
                 return Err(self.err(
                     loc,
@@ -147,8 +153,19 @@ impl Validator<'_> {
         self.positive(top("particles"), "dx", dx, "m")?;
         self.positive(top("particles"), "h_over_dx", case.particles.h_over_dx, "h/Δx")?;
         let h = dx * case.particles.h_over_dx;
-        if case.fluid.is_empty() {
-            return Err(self.err(top(""), "fluid", "no fluid block; expected at least one [[fluid]] table"));
+        if case.fluid.is_empty() && case.solid.is_empty() {
+            return Err(self.err(
+                top(""),
+                "fluid",
+                "no fluid block; expected at least one [[fluid]] (or [[solid]]) table",
+            ));
+        }
+        if !case.fluid.is_empty() && !case.solid.is_empty() {
+            return Err(self.err(
+                top(""),
+                "solid",
+                "fluid and elastic solids in one case need the fluid–structure coupling, which is not implemented yet",
+            ));
         }
         for (key, r) in [("periodic_x", case.domain.periodic_x), ("periodic_y", case.domain.periodic_y)] {
             if let Some(r) = r {
@@ -217,6 +234,45 @@ impl Validator<'_> {
                 ));
             }
             rects.push((format!("wall[{i}] `{}`", w.name), loc, w.x, w.y));
+        }
+        for (i, b) in case.solid.iter().enumerate() {
+            let loc = Loc { table: "solid", index: Some(i) };
+            let m = self.material(case, loc, &b.material)?;
+            if m.shear_modulus.is_none() || m.bulk_modulus.is_none() {
+                return Err(self.err(
+                    loc,
+                    "material",
+                    format!("`{}` needs shear_modulus and bulk_modulus (Pa) to be an elastic solid", b.material),
+                ));
+            }
+            let sdx = b.dx.unwrap_or(dx);
+            self.positive(loc, "dx", sdx, "m")?;
+            self.extent(loc, "x", b.x, sdx)?;
+            self.extent(loc, "y", b.y, sdx)?;
+            for (k, v) in b.velocity.iter().enumerate() {
+                if let Value::Expr(s) = v {
+                    Expr::parse(s).map_err(|e| self.err(loc, "velocity", format!("component {k}: {e}")))?;
+                }
+            }
+            for c in &b.clamp {
+                if !(c.iter().all(|v| v.is_finite()) && c[1] > c[0] && c[3] > c[2]) {
+                    return Err(self.err(
+                        loc,
+                        "clamp",
+                        format!("{c:?}: expected [x_min, x_max, y_min, y_max] with max > min (m)"),
+                    ));
+                }
+            }
+            rects.push((format!("solid[{i}] `{}`", b.name), loc, b.x, b.y));
+        }
+        let sn = &case.solid_numerics;
+        for (k, v) in [("alpha", sn.alpha), ("beta", sn.beta), ("epsilon", sn.epsilon), ("damping", sn.damping)] {
+            if !(v.is_finite() && v >= 0.0) {
+                return Err(self.err(top("solid_numerics"), k, format!("is {v}; expected a number ≥ 0")));
+            }
+        }
+        if !(1..=8).contains(&sn.n) {
+            return Err(self.err(top("solid_numerics"), "n", "expected an integer from 1 to 8"));
         }
         // Blocks must not overlap (touching is fine).
         let tol = 1e-9 * dx;

@@ -20,6 +20,12 @@ pub struct CaseFile {
     #[serde(default)]
     pub walls: WallSettings,
     #[serde(default)]
+    pub solid: Vec<SolidBlock>,
+    #[serde(default)]
+    pub solid_numerics: SolidNumericsSpec,
+    #[serde(default)]
+    pub tracer: Vec<TracerSpec>,
+    #[serde(default)]
     pub body_force: BodyForceSpec,
     pub time: TimeSpec,
     #[serde(default)]
@@ -54,6 +60,10 @@ pub struct Material {
     /// Dynamic viscosity μ (Pa·s).
     #[serde(default)]
     pub viscosity: f64,
+    /// Elastic solids: shear modulus G (Pa).
+    pub shear_modulus: Option<f64>,
+    /// Elastic solids: bulk modulus K of P = K(ρ/ρ0 − 1) (Pa).
+    pub bulk_modulus: Option<f64>,
 }
 
 #[derive(Clone, Debug, Deserialize, PartialEq)]
@@ -130,6 +140,82 @@ pub struct WallBlock {
     pub velocity: [f64; 2],
     /// Unit normal of the fluid-facing surface; detected from the fluid blocks when absent.
     pub normal: Option<[f64; 2]>,
+}
+
+/// An elastic body: a rectangle of solid particles, with clamped sub-regions.
+#[derive(Clone, Debug, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct SolidBlock {
+    #[serde(default)]
+    pub name: String,
+    /// A material with `shear_modulus` and `bulk_modulus`.
+    pub material: String,
+    pub x: [f64; 2],
+    pub y: [f64; 2],
+    /// Spacing of the solid's particles (m); default `[particles] dx`.
+    pub dx: Option<f64>,
+    /// Initial velocity [u, v] (m/s): numbers or expressions in x, y.
+    #[serde(default)]
+    pub velocity: [Value; 2],
+    /// Rectangles [x_min, x_max, y_min, y_max] (m) whose particles are held fixed.
+    #[serde(default)]
+    pub clamp: Vec<[f64; 4]>,
+}
+
+/// Artificial viscosity and stress of the solids (Gray et al. 2001), and an
+/// optional velocity damping for static problems.
+#[derive(Clone, Copy, Debug, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct SolidNumericsSpec {
+    #[serde(default = "av_alpha")]
+    pub alpha: f64,
+    #[serde(default = "av_beta")]
+    pub beta: f64,
+    #[serde(default = "as_eps")]
+    pub epsilon: f64,
+    #[serde(default = "as_n")]
+    pub n: i32,
+    /// Damping rate γ (1/s) of du/dt −= γu; 0 for dynamics.
+    #[serde(default)]
+    pub damping: f64,
+    /// Kernel-gradient correction (Bonet & Lok 1999) of the velocity gradient.
+    #[serde(default = "yes")]
+    pub gradient_correction: bool,
+}
+
+impl Default for SolidNumericsSpec {
+    fn default() -> Self {
+        SolidNumericsSpec {
+            alpha: av_alpha(),
+            beta: av_beta(),
+            epsilon: as_eps(),
+            n: as_n(),
+            damping: 0.0,
+            gradient_correction: true,
+        }
+    }
+}
+
+fn av_alpha() -> f64 {
+    1.0
+}
+fn av_beta() -> f64 {
+    1.0
+}
+fn as_eps() -> f64 {
+    0.3
+}
+fn as_n() -> i32 {
+    4
+}
+
+/// A tracked particle: the one nearest to `at` at t = 0; writes its position,
+/// displacement, velocity, pressure and stress (CSV) at every output time.
+#[derive(Clone, Debug, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct TracerSpec {
+    pub name: String,
+    pub at: [f64; 2],
 }
 
 /// Settings of the no-slip wall treatment.

@@ -21,6 +21,9 @@ pub fn density_rate(c: &Ctx, rho: &[f64], u: &[f64], v: &[f64], a: usize, row: s
     let mut s = 0.0;
     for k in row {
         let b = c.nl.indices[k] as usize;
+        if !super::interacts(p, a, b) {
+            continue;
+        }
         let f = c.pairs.f[k];
         let div = (u[a] - u[b]) * c.pairs.dx[k] * f + (v[a] - v[b]) * c.pairs.dy[k] * f;
         s += p.mass[b] / rho[b] * div;

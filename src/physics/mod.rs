@@ -5,9 +5,11 @@
 pub mod body_force;
 pub mod continuity;
 pub mod density_diffusion;
+pub mod elastic_stress;
 pub mod poisson;
 pub mod pressure_gradient;
 pub mod shifting;
+pub mod solid_momentum;
 pub mod viscous;
 
 use crate::neighbours::NeighbourList;
@@ -20,6 +22,18 @@ pub struct Ctx<'a> {
     pub p: &'a Particles,
     pub nl: &'a NeighbourList,
     pub pairs: &'a Pairs,
+}
+
+/// Whether particles a and b interact in continuity and the pressure terms:
+/// fluid and walls with each other; a solid with its own body only. (Fluid–
+/// solid coupling belongs to the FSI step, not implemented yet.)
+#[inline]
+pub fn interacts(p: &Particles, a: usize, b: usize) -> bool {
+    match (p.is_solid(a), p.is_solid(b)) {
+        (false, false) => true,
+        (true, true) => p.block[a] == p.block[b],
+        _ => false,
+    }
 }
 
 /// η² = 0.01 h_ab², the regulariser of eqs. 17 and 24.

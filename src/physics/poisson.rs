@@ -12,6 +12,11 @@ pub fn coefficients(c: &Ctx, rho_t: &[f64], a: usize, row: std::ops::Range<usize
     let p = c.p;
     for (o, k) in out.iter_mut().zip(row) {
         let b = c.nl.indices[k] as usize;
+        // Solids take their pressure from their equation of state: no PPE coupling.
+        if p.is_solid(a) || p.is_solid(b) {
+            *o = 0.0;
+            continue;
+        }
         let r2 = c.pairs.r2[k];
         let s = rho_t[a] + rho_t[b];
         *o = -8.0 * p.mass[b] / (s * s) * c.pairs.f[k] * r2 / (r2 + eta2(c.pairs.h[k]));

@@ -18,6 +18,9 @@ pub fn pressure_velocity(
     let (mut sx, mut sy) = (0.0, 0.0);
     for k in row {
         let b = c.nl.indices[k] as usize;
+        if !super::interacts(p, a, b) {
+            continue;
+        }
         let s = p.mass[b] * (pa + pressure[b] / (rho_t[b] * rho_t[b])) * c.pairs.f[k];
         sx += s * c.pairs.dx[k];
         sy += s * c.pairs.dy[k];

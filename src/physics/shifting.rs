@@ -40,6 +40,9 @@ pub fn shift(c: &Ctx, sp: &ShiftParams, a: usize, row: std::ops::Range<usize>) -
     let (mut gux, mut guy, mut gvx, mut gvy) = (0.0, 0.0, 0.0, 0.0);
     for k in row {
         let b = c.nl.indices[k] as usize;
+        if p.is_solid(b) {
+            continue;
+        }
         let vol = p.mass[b] / p.rho0[b];
         let wx = c.pairs.f[k] * c.pairs.dx[k];
         let wy = c.pairs.f[k] * c.pairs.dy[k];

@@ -19,6 +19,9 @@ pub fn acceleration(c: &Ctx, beta_max: f64, a: usize, row: std::ops::Range<usize
     let (mut ax, mut ay) = (0.0, 0.0);
     for k in row {
         let b = c.nl.indices[k] as usize;
+        if p.is_solid(b) {
+            continue; // fluid–solid coupling: the FSI step (not implemented yet)
+        }
         let (ux, uy, mu_b) = if p.is_fluid(b) {
             (p.u[a] - p.u[b], p.v[a] - p.v[b], p.mu[b])
         } else {

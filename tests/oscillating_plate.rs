@@ -1,0 +1,102 @@
+//! Oscillating cantilever plate (Gray, Monaghan & Swift 2001; reference
+//! README §6): the period against the plane-strain thin-plate value
+//! 2π/ω, ω² = E H² k⁴/(12 ρ (1 − ν²)), kL = 1.875 (0.2541 s), the decay of
+//! the tip amplitude per period, and no clumping or fracture.
+//!
+//! NOT YET PASSING, hence `#[ignore]`: measured at dx = 2 mm, h = dx, ε = 0.3,
+//! the first half period gives T ≈ 0.287 s with the kernel-gradient-corrected
+//! strain rate (0.306 s without), 13 % above the beam value; at ε = 0 the
+//! particles clump (closest pair 0.64 dx after 0.6 s). See the closing note
+//! of the elastic-solid issue.
+
+use sphfsi::Simulation;
+use std::path::Path;
+
+const T_THEORY: f64 = 0.254_06;
+
+struct PlateRun {
+    periods: Vec<f64>,
+    peaks: Vec<f64>,
+    min_distance_over_dx: f64,
+}
+
+fn run_plate(dx: f64, t_end: f64) -> PlateRun {
+    let base =
+        std::fs::read_to_string(Path::new(env!("CARGO_MANIFEST_DIR")).join("cases/oscillating_plate.toml")).unwrap();
+    let src = base.replace("dx = 0.002", &format!("dx = {dx:e}"));
+    let case = sphfsi::case::parse(&src, "oscillating_plate").unwrap();
+    let mut sim = Simulation::new(case, "oscillating_plate", &src).unwrap();
+    let p = &sim.particles;
+    // The tip: the free-end particle nearest to the mid-plane.
+    let tip_id = sphfsi::probes::tracer_id(p, [0.2, 0.0]).unwrap();
+    let (mut t_prev, mut y_prev) = (0.0, 0.0);
+    let mut crossings = Vec::new();
+    let mut peaks = vec![0.0f64];
+    let mut min_d = f64::INFINITY;
+    let every = 0.002;
+    let mut k = 1;
+    while sim.t < t_end - 1e-12 {
+        sim.advance_to((k as f64 * every).min(t_end), |_| {}).unwrap();
+        k += 1;
+        let p = &sim.particles;
+        let i = p.id.iter().position(|&q| q == tip_id).unwrap();
+        let y = p.y[i] - p.y0[i];
+        if (y_prev > 0.0 && y <= 0.0) || (y_prev < 0.0 && y >= 0.0) {
+            crossings.push(t_prev + (sim.t - t_prev) * y_prev / (y_prev - y));
+            peaks.push(0.0);
+        }
+        let last = peaks.len() - 1;
+        peaks[last] = peaks[last].max(y.abs());
+        (t_prev, y_prev) = (sim.t, y);
+        if k % 25 == 0 {
+            // Closest pair of solid particles (O(N²): a few hundred particles).
+            for a in 0..p.len() {
+                for b in 0..a {
+                    min_d = min_d.min((p.x[a] - p.x[b]).hypot(p.y[a] - p.y[b]));
+                }
+            }
+        }
+    }
+    // Crossings are half periods apart; a period spans two.
+    let periods = crossings.windows(3).map(|w| w[2] - w[0]).collect();
+    peaks.pop(); // the last half cycle is incomplete
+    PlateRun { periods, peaks, min_distance_over_dx: min_d / dx }
+}
+
+fn check(r: &PlateRun, label: &str) {
+    eprintln!(
+        "{label}: periods {:?} s (theory {T_THEORY}), half-cycle peaks {:?} m, closest pair {:.3} dx",
+        r.periods, r.peaks, r.min_distance_over_dx
+    );
+    assert!(!r.periods.is_empty(), "no full period measured");
+    for &t in &r.periods {
+        let e = (t / T_THEORY - 1.0).abs();
+        assert!(e <= 0.05, "{label}: period {t} s is {:.1} % off the plane-strain beam value", 100.0 * e);
+    }
+    // Amplitude decay per period (peaks are per half cycle: compare two apart).
+    for w in r.peaks.windows(3) {
+        let decay = 1.0 - w[2] / w[0];
+        assert!(decay < 0.10, "{label}: tip amplitude fell by {:.1} % in one period", 100.0 * decay);
+    }
+    assert!(r.min_distance_over_dx > 0.5, "{label}: particles clumped ({} dx)", r.min_distance_over_dx);
+}
+
+#[test]
+#[ignore]
+fn oscillating_plate_dx2mm_two_periods() {
+    check(&run_plate(0.002, 0.6), "dx = 2 mm");
+}
+
+/// dx = 4 mm: 5 particles through the thickness (reported, for the resolution study).
+#[test]
+#[ignore]
+fn oscillating_plate_dx4mm_two_periods() {
+    check(&run_plate(0.004, 0.6), "dx = 4 mm");
+}
+
+/// Full version: dx = 2 mm (10 particles through the thickness), 5 periods.
+#[test]
+#[ignore]
+fn oscillating_plate_dx2mm_five_periods() {
+    check(&run_plate(0.002, 1.27), "dx = 2 mm");
+}
