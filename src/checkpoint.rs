@@ -12,7 +12,7 @@ use crate::sim::{SetupError, Simulation};
 use sphfsi_io::checkpoint::Snapshot;
 
 /// Progress of the run loop that a checkpoint carries.
-#[derive(Clone, Copy, Debug, Default, PartialEq)]
+#[derive(Clone, Copy, Debug, PartialEq)]
 pub struct RunProgress {
     /// Index of the next output time (t = k · every).
     pub next_output: u64,
@@ -21,6 +21,22 @@ pub struct RunProgress {
     pub step_at_output: u64,
     /// Number of VTK frames written (the next frame's file number).
     pub frame: u64,
+    /// Time of the last output written (−∞ before the first). A checkpoint
+    /// written on the step that reaches an output time precedes that output:
+    /// a resume trims the CSV files to this time, then writes it again.
+    pub last_output_t: f64,
+}
+
+impl Default for RunProgress {
+    fn default() -> Self {
+        RunProgress {
+            next_output: 0,
+            iters_at_output: 0,
+            step_at_output: 0,
+            frame: 0,
+            last_output_t: f64::NEG_INFINITY,
+        }
+    }
 }
 
 /// FNV-1a (64 bit) of the case text: identifies the case a checkpoint came from.
@@ -49,7 +65,11 @@ pub fn snapshot(sim: &Simulation, progress: &RunProgress) -> Snapshot {
     for (info, data) in U32_FIELDS.iter().zip(p.u32_fields()) {
         s.push_u32(info.name, data.to_vec());
     }
-    s.f64_scalars = vec![("speed_hint".into(), sim.speed_hint), ("last_dt".into(), sim.last.dt)];
+    s.f64_scalars = vec![
+        ("speed_hint".into(), sim.speed_hint),
+        ("last_dt".into(), sim.last.dt),
+        ("last_output_t".into(), progress.last_output_t),
+    ];
     s.u64_scalars = vec![
         ("pressure_iterations".into(), sim.pressure_iterations),
         ("next_output".into(), progress.next_output),
@@ -156,6 +176,7 @@ pub fn restore(snap: &Snapshot, case: Option<(&str, &str)>) -> Result<(Simulatio
         iters_at_output: u("iters_at_output")?,
         step_at_output: u("step_at_output")?,
         frame: u("frame")?,
+        last_output_t: f("last_output_t")?,
     };
     Ok((sim, progress))
 }

@@ -172,8 +172,9 @@ fn drive(
             None => eprintln!("time step from the limits: {limits}"),
         }
     }
-    // Outputs: new files for a fresh run, else trimmed to the restart time and appended.
-    let t0 = sim.t;
+    // Outputs: new files for a fresh run, else trimmed to the last output the
+    // checkpoint had seen written, and appended.
+    let t0 = progress.last_output_t;
     let open = |path: &Path, header: &[&str]| {
         if fresh { CsvWriter::create(path, header) } else { CsvWriter::resume(path, header, t0) }
     };
@@ -234,6 +235,7 @@ fn drive(
         write_outputs(&sim, 0.0, 0)?;
         progress.next_output = 1;
         progress.frame = 1;
+        progress.last_output_t = sim.t;
     }
 
     let stop = Arc::new(AtomicBool::new(false));
@@ -251,7 +253,9 @@ fn drive(
     let mut last_ck_time = Instant::now();
     let mut last_checkpoint = None;
     let mut interrupted = false;
-    while sim.t < t_end {
+    // Until the output at t_end is written (a resume from a checkpoint taken
+    // on the last step still owes that output).
+    while progress.last_output_t < t_end - 1e-9 * every {
         let k = progress.next_output;
         let mut target = (k as f64 * every).min(t_end);
         if t_end - target <= 1e-9 * every {
@@ -310,6 +314,7 @@ fn drive(
             iters_at_output: sim.pressure_iterations,
             step_at_output: sim.step,
             frame: progress.frame + 1,
+            last_output_t: sim.t,
         };
     }
     bar.finish_and_clear();

@@ -47,6 +47,7 @@ pub struct Scratch {
     art: Vec<[f64; 3]>,
     sound: Vec<f64>,
     sdot: Vec<[f64; 3]>,
+    lmat: Vec<[f64; 4]>,
     coeff: Vec<f64>,
     rhs: Vec<f64>,
     dirichlet: Vec<bool>,
@@ -158,6 +159,9 @@ impl Stepper {
             let beta_max = self.settings.beta_max;
             let num = self.settings.solid;
             if has_solid {
+                s.lmat.resize(n, [1.0, 0.0, 0.0, 1.0]);
+                let kgc = num.gradient_correction;
+                gather(&self.nl, &mut s.lmat, |a, row| elastic_stress::correction_matrix(&c, kgc, a, row));
                 s.art.resize(n, [0.0; 3]);
                 s.sound.resize(n, 0.0);
                 for i in 0..n {
@@ -168,10 +172,10 @@ impl Stepper {
                     }
                 }
             }
-            let (art, sound) = (&s.art, &s.sound);
+            let (art, sound, lmat) = (&s.art, &s.sound, &s.lmat);
             gather(&self.nl, &mut s.acc, |a, row| {
                 if c.p.is_solid(a) {
-                    solid_momentum::acceleration(&c, &num, art, sound, a, row)
+                    solid_momentum::acceleration(&c, &num, lmat, art, sound, a, row)
                 } else {
                     viscous::acceleration(&c, beta_max, a, row)
                 }
@@ -279,9 +283,13 @@ impl Stepper {
         {
             let _g = tracing::info_span!("correction").entered();
             let c = Ctx { p, nl: &self.nl, pairs: &self.pairs };
-            let (pr, rho_t) = (&p.p, &s.rho_t);
+            let (pr, rho_t, lmat) = (&p.p, &s.rho_t, &s.lmat);
             gather(&self.nl, &mut s.u_hat, |a, row| {
-                if (c.p.is_fluid(a) || c.p.is_solid(a)) && c.p.fixed[a] == 0 {
+                if c.p.fixed[a] != 0 {
+                    [0.0, 0.0]
+                } else if c.p.is_solid(a) {
+                    solid_momentum::pressure_velocity(&c, lmat, pr, rho_t, dt, a, row)
+                } else if c.p.is_fluid(a) {
                     pressure_gradient::pressure_velocity(&c, pr, rho_t, dt, a, row)
                 } else {
                     [0.0, 0.0]
@@ -296,10 +304,10 @@ impl Stepper {
             gather(&self.nl, &mut s.drho, |a, row| continuity::density_rate(&c, base, u1, v1, a, row));
             // Deviatoric stress with the new velocity (eq. 5): symplectic in (u, S).
             if has_solid {
-                let kgc = self.settings.solid.gradient_correction;
                 s.sdot.resize(n, [0.0; 3]);
+                let lmat = &s.lmat;
                 gather(&self.nl, &mut s.sdot, |a, row| {
-                    elastic_stress::stress_rate(&c, c.p.shear[a], kgc, u1, v1, a, row)
+                    elastic_stress::stress_rate(&c, c.p.shear[a], &lmat[a], u1, v1, a, row)
                 });
             }
             for i in 0..n {

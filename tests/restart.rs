@@ -140,6 +140,9 @@ fn twenty_random_kills_always_leave_a_valid_checkpoint() {
     eprintln!("{kills} kills; finishing the run");
     run_to_end(&["resume", out.to_str().unwrap(), "--quiet"]);
     assert_bit_identical(&want, &final_snapshot(&out));
+    let diag = std::fs::read_to_string(out.join("diagnostics.csv")).unwrap();
+    let times: Vec<&str> = diag.lines().skip(1).map(|l| l.split(',').next().unwrap()).collect();
+    assert_eq!(times.len(), 5, "one diagnostics row per output time after 20 kills: {times:?}");
     let _ = std::fs::remove_dir_all(&dir);
 }
 

@@ -20,26 +20,19 @@ pub fn same_body(c: &Ctx, a: usize, b: usize) -> bool {
     c.p.is_solid(b) && c.p.block[a] == c.p.block[b]
 }
 
-/// [Ṡxx, Ṡxy, Ṡyy] of solid particle `a` for the velocity field (u, v); 0 for others.
-/// With `kgc`, the velocity gradient is kernel-gradient corrected.
-pub fn stress_rate(
-    c: &Ctx,
-    g: f64,
-    kgc: bool,
-    u: &[f64],
-    v: &[f64],
-    a: usize,
-    row: std::ops::Range<usize>,
-) -> [f64; 3] {
+/// The kernel-gradient correction matrix of solid particle `a` (Bonet & Lok
+/// 1999): L_a = M⁻¹, M = Σ_b V_b (x_b − x_a) ⊗ ∇_a W_ab over its own body, so
+/// that corrected gradients Σ_b V_b (f_b − f_a) L_a ∇_a W_ab are exact for
+/// linear fields, at free surfaces too. Row-major [Lxx, Lxy, Lyx, Lyy];
+/// the identity for other particles, without correction, or when M is singular.
+pub fn correction_matrix(c: &Ctx, enabled: bool, a: usize, row: std::ops::Range<usize>) -> [f64; 4] {
+    const IDENTITY: [f64; 4] = [1.0, 0.0, 0.0, 1.0];
     let p = c.p;
-    if !p.is_solid(a) {
-        return [0.0; 3];
+    if !enabled || !p.is_solid(a) {
+        return IDENTITY;
     }
-    let (mut dudx, mut dudy, mut dvdx, mut dvdy) = (0.0, 0.0, 0.0, 0.0);
-    // Kernel-gradient correction (Bonet & Lok 1999): M = Σ_b V_b (x_b − x_a) ⊗ ∇_a W_ab,
-    // ∇u_a = (Σ_b V_b (u_b − u_a) ⊗ ∇_a W_ab) M⁻¹, exact for linear fields, also at free surfaces.
     let (mut mxx, mut mxy, mut myx, mut myy) = (0.0, 0.0, 0.0, 0.0);
-    for k in row.clone() {
+    for k in row {
         let b = c.nl.indices[k] as usize;
         if !same_body(c, a, b) {
             continue;
@@ -52,26 +45,47 @@ pub fn stress_rate(
         myx += vol * ry * wx;
         myy += vol * ry * wy;
     }
+    let det = mxx * myy - mxy * myx;
+    if det.abs() < 1e-3 {
+        return IDENTITY;
+    }
+    [myy / det, -mxy / det, -myx / det, mxx / det]
+}
+
+/// L ∇W for a correction matrix `l` and an uncorrected gradient (wx, wy).
+#[inline]
+pub fn corrected(l: &[f64; 4], wx: f64, wy: f64) -> (f64, f64) {
+    (l[0] * wx + l[1] * wy, l[2] * wx + l[3] * wy)
+}
+
+/// [Ṡxx, Ṡxy, Ṡyy] of solid particle `a` for the velocity field (u, v), with
+/// the correction matrix `l` of `a`; 0 for other particles.
+pub fn stress_rate(
+    c: &Ctx,
+    g: f64,
+    l: &[f64; 4],
+    u: &[f64],
+    v: &[f64],
+    a: usize,
+    row: std::ops::Range<usize>,
+) -> [f64; 3] {
+    let p = c.p;
+    if !p.is_solid(a) {
+        return [0.0; 3];
+    }
+    let (mut dudx, mut dudy, mut dvdx, mut dvdy) = (0.0, 0.0, 0.0, 0.0);
     for k in row {
         let b = c.nl.indices[k] as usize;
         if !same_body(c, a, b) {
             continue;
         }
         let vol = p.mass[b] / p.rho[b];
-        let (wx, wy) = (c.pairs.f[k] * c.pairs.dx[k], c.pairs.f[k] * c.pairs.dy[k]);
+        let (wx, wy) = corrected(l, c.pairs.f[k] * c.pairs.dx[k], c.pairs.f[k] * c.pairs.dy[k]);
         let (du, dv) = (u[b] - u[a], v[b] - v[a]);
         dudx += vol * du * wx;
         dudy += vol * du * wy;
         dvdx += vol * dv * wx;
         dvdy += vol * dv * wy;
-    }
-    let det = mxx * myy - mxy * myx;
-    if kgc && det.abs() > 1e-6 {
-        // G_raw = ∇u M (rows: u, v; columns: x, y) => ∇u = G_raw M⁻¹.
-        let (ixx, ixy, iyx, iyy) = (myy / det, -mxy / det, -myx / det, mxx / det);
-        let (a1, a2) = (dudx * ixx + dudy * iyx, dudx * ixy + dudy * iyy);
-        let (b1, b2) = (dvdx * ixx + dvdy * iyx, dvdx * ixy + dvdy * iyy);
-        (dudx, dudy, dvdx, dvdy) = (a1, a2, b1, b2);
     }
     jaumann(g, [p.sxx[a], p.sxy[a], p.syy[a]], [[dudx, dudy], [dvdx, dvdy]])
 }

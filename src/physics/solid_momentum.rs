@@ -1,7 +1,12 @@
 //! Momentum of the elastic solid (Gray, Monaghan & Swift 2001; seed eqs. 8
 //! and 15), the deviatoric part in the prediction step:
 //!
-//! (du/dt)_a = Σ_b m_b [ S_a/ρ_a² + S_b/ρ_b² − Π_ab I + f_abⁿ (R_a + R_b) ]·∇_a W_ab,
+//! (du/dt)_a = Σ_b m_b [ (S_a/ρ_a²) L_a + (S_b/ρ_b²) L_b ]·∇_a W_ab
+//!           + Σ_b m_b [ −Π_ab I + f_abⁿ (R_a + R_b) ]·∇_a W_ab,
+//!
+//! with L the kernel-gradient correction matrices (`elastic_stress::correction_matrix`;
+//! the identity without correction, which gives seed eq. 15; the pair terms
+//! stay antisymmetric, so momentum is conserved either way),
 //!
 //! the pressure part −Σ_b m_b (P_a/ρ̃_a² + P_b/ρ̃_b²) ∇_a W_ab coming in the
 //! correction step, as for the fluid (eq. 25), with P from the solid's
@@ -14,7 +19,7 @@
 //! R'_ii = −ε σ'_ii/ρ² where σ'_ii > 0, else 0, rotated back; f_ab = W_ab/W(Δp).
 
 use super::Ctx;
-use super::elastic_stress::same_body;
+use super::elastic_stress::{corrected, same_body};
 use crate::kernel;
 
 /// Numerical parameters of the solid (case file `[solid_numerics]`).
@@ -51,6 +56,7 @@ pub fn artificial_stress(eps: f64, sigma: [f64; 3], rho: f64) -> [f64; 3] {
 pub fn acceleration(
     c: &Ctx,
     num: &SolidNumerics,
+    lmat: &[[f64; 4]],
     art: &[[f64; 3]],
     sound: &[f64],
     a: usize,
@@ -71,9 +77,13 @@ pub fn acceleration(
         }
         let rb2 = 1.0 / (p.rho[b] * p.rho[b]);
         let (dx, dy, f, r2, h) = (c.pairs.dx[k], c.pairs.dy[k], c.pairs.f[k], c.pairs.r2[k], c.pairs.h[k]);
-        let mut txx = sa[0] + p.sxx[b] * rb2;
-        let mut txy = sa[1] + p.sxy[b] * rb2;
-        let mut tyy = sa[2] + p.syy[b] * rb2;
+        let (wx, wy) = (f * dx, f * dy);
+        let (ga, gb) = (corrected(&lmat[a], wx, wy), corrected(&lmat[b], wx, wy));
+        let m = p.mass[b];
+        // Deviatoric stress, corrected gradients.
+        ax += m * (sa[0] * ga.0 + sa[1] * ga.1 + p.sxx[b] * rb2 * gb.0 + p.sxy[b] * rb2 * gb.1);
+        ay += m * (sa[1] * ga.0 + sa[2] * ga.1 + p.sxy[b] * rb2 * gb.0 + p.syy[b] * rb2 * gb.1);
+        let (mut txx, mut txy, mut tyy) = (0.0, 0.0, 0.0);
         // Artificial viscosity.
         let vdotx = (p.u[a] - p.u[b]) * dx + (p.v[a] - p.v[b]) * dy;
         if vdotx < 0.0 {
@@ -91,12 +101,39 @@ pub fn acceleration(
             txy += fab * (art[a][1] + art[b][1]);
             tyy += fab * (art[a][2] + art[b][2]);
         }
-        let m = p.mass[b];
         // ∇_a W = f (dx, dy).
-        ax += m * (txx * dx + txy * dy) * f;
-        ay += m * (txy * dx + tyy * dy) * f;
+        ax += m * (txx * wx + txy * wy);
+        ay += m * (txy * wx + tyy * wy);
     }
     [ax - num.damping * p.u[a], ay - num.damping * p.v[a]]
+}
+
+/// Pressure velocity of solid particle `a`: eq. 25 with corrected gradients,
+/// û_a = −Δt Σ_b m_b (P_a/ρ̃_a² L_a + P_b/ρ̃_b² L_b) ∇_a W_ab, over its own body.
+pub fn pressure_velocity(
+    c: &Ctx,
+    lmat: &[[f64; 4]],
+    pressure: &[f64],
+    rho_t: &[f64],
+    dt: f64,
+    a: usize,
+    row: std::ops::Range<usize>,
+) -> [f64; 2] {
+    let p = c.p;
+    let pa = pressure[a] / (rho_t[a] * rho_t[a]);
+    let (mut sx, mut sy) = (0.0, 0.0);
+    for k in row {
+        let b = c.nl.indices[k] as usize;
+        if !same_body(c, a, b) {
+            continue;
+        }
+        let (wx, wy) = (c.pairs.f[k] * c.pairs.dx[k], c.pairs.f[k] * c.pairs.dy[k]);
+        let (ga, gb) = (corrected(&lmat[a], wx, wy), corrected(&lmat[b], wx, wy));
+        let pb = pressure[b] / (rho_t[b] * rho_t[b]);
+        sx += p.mass[b] * (pa * ga.0 + pb * gb.0);
+        sy += p.mass[b] * (pa * ga.1 + pb * gb.1);
+    }
+    [-dt * sx, -dt * sy]
 }
 
 #[cfg(test)]
