@@ -75,28 +75,27 @@ fn channel_convergence_20_40_80() {
     }
 }
 
-/// The weakly compressible step (c0 = 10 V0, linear EOS, δ = 0.1) on the same channels.
-const WCSPH: &str = "[pressure]\nsolver = \"wcsph\"\n[pressure.wcsph]\nsound_speed = 1.25e-4\n";
-
-#[test]
-fn wcsph_channels_40_across() {
+/// Both channels at 40 across with the pressure settings `extra`, within 1 %.
+fn both_channels_within_one_percent(label: &str, extra: &str) {
     for couette_flow in [false, true] {
-        let e = channel_errors(40, couette_flow, &TAUS, WCSPH);
+        let e = channel_errors(40, couette_flow, &TAUS, extra);
         for (tau, e) in TAUS.iter().zip(&e) {
-            assert!(*e <= 0.01, "wcsph, couette={couette_flow}, 40 across, tau = {tau}: Linf/V0 = {e} > 1 %");
+            assert!(*e <= 0.01, "{label}, couette={couette_flow}, 40 across, tau = {tau}: Linf/V0 = {e} > 1 %");
         }
     }
 }
 
-/// The assembled CG step on the same channels.
-const CG: &str = "[pressure]\nsolver = \"cg\"\n[pressure.cg]\ntolerance = 1e-8\n";
+/// The weakly compressible step (c0 = 10 V0, linear EOS, δ = 0.1) on the same channels.
+#[test]
+fn wcsph_channels_40_across() {
+    both_channels_within_one_percent(
+        "wcsph",
+        "[pressure]\nsolver = \"wcsph\"\n[pressure.wcsph]\nsound_speed = 1.25e-4\n",
+    );
+}
 
+/// The assembled CG step on the same channels.
 #[test]
 fn cg_channels_40_across() {
-    for couette_flow in [false, true] {
-        let e = channel_errors(40, couette_flow, &TAUS, CG);
-        for (tau, e) in TAUS.iter().zip(&e) {
-            assert!(*e <= 0.01, "cg, couette={couette_flow}, 40 across, tau = {tau}: Linf/V0 = {e} > 1 %");
-        }
-    }
+    both_channels_within_one_percent("cg", "[pressure]\nsolver = \"cg\"\n[pressure.cg]\ntolerance = 1e-8\n");
 }

@@ -3,11 +3,11 @@
 //! 2π/ω, ω² = E H² k⁴/(12 ρ (1 − ν²)), kL = 1.875 (0.2541 s), the decay of
 //! the tip amplitude per period, and no clumping or fracture.
 //!
-//! NOT YET PASSING, hence `#[ignore]`: measured at dx = 2 mm, h = dx, ε = 0.3,
-//! the first half period gives T ≈ 0.287 s with the kernel-gradient-corrected
-//! strain rate (0.306 s without), 13 % above the beam value; at ε = 0 the
-//! particles clump (closest pair 0.64 dx after 0.6 s). See the closing note
-//! of the elastic-solid issue.
+//! NOT YET PASSING, hence `#[ignore]`. Measured at dx = 2 mm, h = dx, ε = 0.3,
+//! from the first half period: T ≈ 0.273 s (+7.6 %) with kernel-gradient
+//! correction in the strain rate, stress divergence and pressure term; 0.287 s
+//! with it in the strain rate only; 0.306 s without. At ε = 0 the particles
+//! clump (closest pair 0.64 dx after 0.6 s).
 
 use sphfsi::Simulation;
 use std::path::Path;

@@ -165,3 +165,34 @@ fn resume_refuses_a_changed_case_and_accepts_a_new_end_time() {
     assert_eq!(final_snapshot(&out).step, 20);
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+#[test]
+fn sigterm_writes_a_checkpoint_and_exits_130() {
+    let dir = scratch("sigterm");
+    let case = case_file(&dir);
+    // Long enough (800 steps) that the signal always lands mid-run.
+    let text = std::fs::read_to_string(&case)
+        .unwrap()
+        .replace("every_steps = 1", "every_steps = 0")
+        .replace("t_end = 0.4", "t_end = 4.0");
+    std::fs::write(&case, text).unwrap();
+    let want = reference(&dir, &case);
+    let out = dir.join("run");
+    let mut child = spawn(&["run", case.to_str().unwrap(), "--out", out.to_str().unwrap(), "--quiet"]);
+    // Let it get going (it writes diagnostics.csv at t = 0 first).
+    let t0 = Instant::now();
+    while !out.join("diagnostics.csv").exists() && t0.elapsed() < Duration::from_secs(30) {
+        std::thread::sleep(Duration::from_millis(2));
+    }
+    std::thread::sleep(Duration::from_millis(100));
+    let st = Command::new("kill").args(["-TERM", &child.id().to_string()]).status().unwrap();
+    assert!(st.success());
+    let code = child.wait().unwrap().code();
+    assert_eq!(code, Some(130), "exit code after SIGTERM");
+    let at = newest_step(&out);
+    assert!(at.is_some_and(|s| s < 800), "no mid-run checkpoint written on SIGTERM: {at:?}");
+    eprintln!("SIGTERM at step {at:?}; resuming");
+    run_to_end(&["resume", out.to_str().unwrap(), "--quiet"]);
+    assert_bit_identical(&want, &final_snapshot(&out));
+    let _ = std::fs::remove_dir_all(&dir);
+}
