@@ -288,9 +288,9 @@ impl Stepper {
                 if c.p.fixed[a] != 0 {
                     [0.0, 0.0]
                 } else if c.p.is_solid(a) {
-                    solid_momentum::pressure_velocity(&c, lmat, pr, rho_t, dt, a, row)
+                    pressure_gradient::pressure_velocity(&c, Some(lmat), pr, rho_t, dt, a, row)
                 } else if c.p.is_fluid(a) {
-                    pressure_gradient::pressure_velocity(&c, pr, rho_t, dt, a, row)
+                    pressure_gradient::pressure_velocity(&c, None, pr, rho_t, dt, a, row)
                 } else {
                     [0.0, 0.0]
                 }

@@ -1,12 +1,19 @@
 //! Pressure velocity, seed eq. 25:
 //!
-//! û_a = −Δt Σ_b m_b (P_a/ρ̃_a² + P_b/ρ̃_b²) ∇_a W_ab.
+//! û_a = −Δt Σ_b m_b (P_a/ρ̃_a² + P_b/ρ̃_b²) ∇_a W_ab,
+//!
+//! over the neighbours the particle interacts with (`physics::interacts`).
+//! Solids pass their kernel-gradient correction matrices `lmat`, which turn
+//! the term into Σ_b m_b (P_a/ρ̃_a² L_a + P_b/ρ̃_b² L_b) ∇_a W_ab (still
+//! antisymmetric in the pair, so momentum is conserved).
 
 use super::Ctx;
+use super::elastic_stress::corrected;
 
 /// û of particle `a` (m/s).
 pub fn pressure_velocity(
     c: &Ctx,
+    lmat: Option<&[[f64; 4]]>,
     pressure: &[f64],
     rho_t: &[f64],
     dt: f64,
@@ -21,9 +28,14 @@ pub fn pressure_velocity(
         if !super::interacts(p, a, b) {
             continue;
         }
-        let s = p.mass[b] * (pa + pressure[b] / (rho_t[b] * rho_t[b])) * c.pairs.f[k];
-        sx += s * c.pairs.dx[k];
-        sy += s * c.pairs.dy[k];
+        let (wx, wy) = (c.pairs.f[k] * c.pairs.dx[k], c.pairs.f[k] * c.pairs.dy[k]);
+        let pb = pressure[b] / (rho_t[b] * rho_t[b]);
+        let ((gax, gay), (gbx, gby)) = match lmat {
+            Some(l) => (corrected(&l[a], wx, wy), corrected(&l[b], wx, wy)),
+            None => ((wx, wy), (wx, wy)),
+        };
+        sx += p.mass[b] * (pa * gax + pb * gbx);
+        sy += p.mass[b] * (pa * gay + pb * gby);
     }
     [-dt * sx, -dt * sy]
 }

@@ -108,34 +108,6 @@ pub fn acceleration(
     [ax - num.damping * p.u[a], ay - num.damping * p.v[a]]
 }
 
-/// Pressure velocity of solid particle `a`: eq. 25 with corrected gradients,
-/// û_a = −Δt Σ_b m_b (P_a/ρ̃_a² L_a + P_b/ρ̃_b² L_b) ∇_a W_ab, over its own body.
-pub fn pressure_velocity(
-    c: &Ctx,
-    lmat: &[[f64; 4]],
-    pressure: &[f64],
-    rho_t: &[f64],
-    dt: f64,
-    a: usize,
-    row: std::ops::Range<usize>,
-) -> [f64; 2] {
-    let p = c.p;
-    let pa = pressure[a] / (rho_t[a] * rho_t[a]);
-    let (mut sx, mut sy) = (0.0, 0.0);
-    for k in row {
-        let b = c.nl.indices[k] as usize;
-        if !same_body(c, a, b) {
-            continue;
-        }
-        let (wx, wy) = (c.pairs.f[k] * c.pairs.dx[k], c.pairs.f[k] * c.pairs.dy[k]);
-        let (ga, gb) = (corrected(&lmat[a], wx, wy), corrected(&lmat[b], wx, wy));
-        let pb = pressure[b] / (rho_t[b] * rho_t[b]);
-        sx += p.mass[b] * (pa * ga.0 + pb * gb.0);
-        sy += p.mass[b] * (pa * ga.1 + pb * gb.1);
-    }
-    [-dt * sx, -dt * sy]
-}
-
 #[cfg(test)]
 mod tests {
     use super::artificial_stress;
