@@ -7,6 +7,7 @@
 //! and the README for the case-file format.
 
 pub mod analytic;
+pub mod bench;
 pub mod boundary;
 pub mod case;
 pub mod checkpoint;

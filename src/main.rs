@@ -69,6 +69,22 @@ enum Command {
         #[arg(long)]
         threads: Option<usize>,
     },
+    /// Benchmark: Taylor–Green at given sizes, per pressure solver and thread count; prints particle-steps/s.
+    Bench {
+        /// Particles per side (n × n particles).
+        #[arg(long, value_delimiter = ',', default_value = "50,100,200")]
+        sizes: Vec<usize>,
+        #[arg(long, value_enum, value_delimiter = ',', default_value = "jacobi,cg,wcsph")]
+        pressure: Vec<SolverKind>,
+        #[arg(long, value_delimiter = ',', default_value = "1,2")]
+        threads: Vec<usize>,
+        /// Timed steps per run (after one warm-up step).
+        #[arg(long, default_value_t = 20)]
+        steps: u64,
+        /// CSV output.
+        #[arg(long, default_value = "bench.csv")]
+        csv: PathBuf,
+    },
     /// Print a checkpoint's header, case, time, step and particle counts, and validate it.
     Inspect { checkpoint: PathBuf },
     /// Validate a case file and print what it builds, without running it.
@@ -97,6 +113,17 @@ fn main() -> ExitCode {
             finish(resume(&out, &opts), quiet, &table)
         }
         Command::Inspect { checkpoint } => inspect(&checkpoint),
+        Command::Bench { sizes, pressure, threads, steps, csv } => {
+            let opts =
+                sphfsi::bench::BenchOptions { sizes: &sizes, solvers: &pressure, threads: &threads, steps, csv: &csv };
+            match sphfsi::bench::bench(&opts, &table) {
+                Ok(()) => ExitCode::SUCCESS,
+                Err(e) => {
+                    eprintln!("error: {e:#}");
+                    ExitCode::FAILURE
+                }
+            }
+        }
         Command::Compare { case, pressure, t_end, out, threads } => {
             if let Err(code) = set_threads(threads) {
                 return code;

@@ -1,0 +1,127 @@
+//! `sphfsi bench`: fixed benchmark cases run for a fixed number of steps,
+//! per pressure solver and thread count; prints particle-steps per second,
+//! pressure iterations per step and the time per phase (from the `tracing`
+//! spans), and writes them as CSV. Speed is measured here, never in tests.
+
+use crate::case::model::SolverKind;
+use crate::sim::Simulation;
+use crate::timing::PhaseTable;
+use anyhow::Context;
+use sphfsi_io::csv::CsvWriter;
+use std::path::Path;
+use std::time::Instant;
+
+/// The Taylor–Green case of `cases/taylor_green.toml` at n × n particles.
+fn taylor_green(n: usize) -> String {
+    let dx = 1.0 / n as f64;
+    format!(
+        r#"
+[materials.fluid]
+density = 1.0
+viscosity = 0.01
+[particles]
+dx = {dx:e}
+[domain]
+periodic_x = [0.0, 1.0]
+periodic_y = [0.0, 1.0]
+[[fluid]]
+material = "fluid"
+x = [0.0, 1.0]
+y = [0.0, 1.0]
+velocity = ["-cos(2*pi*x)*sin(2*pi*y)", "sin(2*pi*x)*cos(2*pi*y)"]
+pressure = "-0.25*(cos(4*pi*x) + cos(4*pi*y))"
+perturb = 0.05
+[time]
+t_end = 1.0
+max_speed = 1.0
+[pressure.jacobi]
+omega = 0.5
+tolerance = 1e-4
+[pressure.wcsph]
+sound_speed = 10.0
+[shifting]
+coefficient = 0.5
+[output]
+vtk = false
+"#
+    )
+}
+
+/// Peak resident memory of this process (bytes), from /proc (Linux); 0 elsewhere.
+fn peak_rss() -> u64 {
+    std::fs::read_to_string("/proc/self/status")
+        .ok()
+        .and_then(|s| {
+            s.lines().find(|l| l.starts_with("VmHWM:")).and_then(|l| l.split_whitespace().nth(1)?.parse::<u64>().ok())
+        })
+        .map(|kb| kb * 1024)
+        .unwrap_or(0)
+}
+
+pub struct BenchOptions<'a> {
+    pub sizes: &'a [usize],
+    pub solvers: &'a [SolverKind],
+    pub threads: &'a [usize],
+    pub steps: u64,
+    pub csv: &'a Path,
+}
+
+pub fn bench(opts: &BenchOptions, phases: &PhaseTable) -> anyhow::Result<()> {
+    let mut csv = CsvWriter::create(
+        opts.csv,
+        &[
+            "particles",
+            "solver_index",
+            "threads",
+            "steps",
+            "particle_steps_per_second",
+            "iterations_per_step",
+            "peak_rss_bytes_per_particle",
+        ],
+    )?;
+    println!(
+        "{:>9} {:>7} {:>7} {:>14} {:>10}   time per phase (µs/step)",
+        "particles", "solver", "threads", "particle-st/s", "iter/step"
+    );
+    for &n in opts.sizes {
+        for (si, &solver) in opts.solvers.iter().enumerate() {
+            for &threads in opts.threads {
+                let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build()?;
+                let src = taylor_green(n);
+                let case = crate::case::parse(&src, "<bench>")?;
+                let mut sim = Simulation::new(case, "<bench>", &src)?;
+                sim.set_solver(solver).map_err(anyhow::Error::msg)?;
+                let np = sim.particles.len();
+                // One warm-up step (allocations, first neighbour search), then the timed steps.
+                pool.install(|| -> anyhow::Result<()> {
+                    let dt = sim.next_dt();
+                    sim.step_once(dt)?;
+                    Ok(())
+                })?;
+                phases.reset();
+                let it0 = sim.pressure_iterations;
+                let t0 = Instant::now();
+                pool.install(|| -> anyhow::Result<()> {
+                    for _ in 0..opts.steps {
+                        let dt = sim.next_dt();
+                        sim.step_once(dt).context("benchmark step")?;
+                    }
+                    Ok(())
+                })?;
+                let wall = t0.elapsed().as_secs_f64();
+                let rate = np as f64 * opts.steps as f64 / wall;
+                let iters = (sim.pressure_iterations - it0) as f64 / opts.steps as f64;
+                let per = phases
+                    .snapshot()
+                    .iter()
+                    .map(|(k, v)| format!("{k} {:.0}", v.total.as_secs_f64() * 1e6 / opts.steps as f64))
+                    .collect::<Vec<_>>()
+                    .join(", ");
+                let mem = peak_rss() as f64 / np as f64;
+                println!("{np:>9} {:>7} {threads:>7} {rate:>14.3e} {iters:>10.1}   {per}", sim.stepper.solver.name());
+                csv.row(&[np as f64, si as f64, threads as f64, opts.steps as f64, rate, iters, mem])?;
+            }
+        }
+    }
+    Ok(())
+}
