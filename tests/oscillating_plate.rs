@@ -3,11 +3,12 @@
 //! 2π/ω, ω² = E H² k⁴/(12 ρ (1 − ν²)), kL = 1.875 (0.2541 s), the decay of
 //! the tip amplitude per period, and no clumping or fracture.
 //!
-//! NOT YET PASSING, hence `#[ignore]`. Measured at dx = 2 mm, h = dx, ε = 0.3,
-//! from the first half period: T ≈ 0.273 s (+7.6 %) with kernel-gradient
-//! correction in the strain rate, stress divergence and pressure term; 0.287 s
-//! with it in the strain rate only; 0.306 s without. At ε = 0 the particles
-//! clump (closest pair 0.64 dx after 0.6 s).
+//! NOT YET PASSING, hence `#[ignore]`. Measured with the case's settings
+//! (h = dx, ε = 0.3, kernel-gradient correction): dx = 4 mm, T = 0.308 s
+//! (+21 %); dx = 2 mm, T = 0.2734 s (+7.6 %), amplitude decay 0.1 % per
+//! period, closest pair 0.97 dx. The error falls with dx (order ≈ 1.5), so
+//! dx = 1 mm may pass; it costs ~10 min a period. At ε = 0 the particles clump
+//! (closest pair 0.64 dx after 0.6 s at dx = 2 mm).
 
 use sphfsi::Simulation;
 use std::path::Path;
