@@ -6,9 +6,10 @@
 //! NOT YET PASSING, hence `#[ignore]`. Measured with the case's settings
 //! (h = dx, ε = 0.3, kernel-gradient correction): dx = 4 mm, T = 0.308 s
 //! (+21 %); dx = 2 mm, T = 0.2734 s (+7.6 %), amplitude decay 0.1 % per
-//! period, closest pair 0.97 dx. The error falls with dx (order ≈ 1.5), so
-//! dx = 1 mm may pass; it costs ~10 min a period. At ε = 0 the particles clump
-//! (closest pair 0.64 dx after 0.6 s at dx = 2 mm).
+//! period, closest pair 0.97 dx; dx = 1 mm (CLI run, one period), T = 0.2657 s
+//! (+4.6 %), within the bound, but its 5-period run (~50 min) has not been
+//! done yet. At ε = 0 the particles clump (closest pair 0.64 dx after 0.6 s at
+//! dx = 2 mm).
 
 use sphfsi::Simulation;
 use std::path::Path;
@@ -95,9 +96,9 @@ fn oscillating_plate_dx4mm_two_periods() {
     check(&run_plate(0.004, 0.6), "dx = 4 mm");
 }
 
-/// Full version: dx = 2 mm (10 particles through the thickness), 5 periods.
+/// Full version: dx = 1 mm (20 particles through the thickness), 5 periods (~50 min).
 #[test]
 #[ignore]
-fn oscillating_plate_dx2mm_five_periods() {
-    check(&run_plate(0.002, 1.27), "dx = 2 mm");
+fn oscillating_plate_dx1mm_five_periods() {
+    check(&run_plate(0.001, 1.27), "dx = 1 mm");
 }
