@@ -40,6 +40,7 @@ pub fn write_frame(
             PointData { name: "stress_xx", components: 1, data: &p.sxx },
             PointData { name: "stress_xy", components: 1, data: &p.sxy },
             PointData { name: "stress_yy", components: 1, data: &p.syy },
+            PointData { name: "solid_mean_stress", components: 1, data: &p.ps },
         ],
         &[("material", &p.material), ("kind", &p.kind), ("id", &p.id), ("fixed", &p.fixed)],
     )?;

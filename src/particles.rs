@@ -126,6 +126,9 @@ particle_fields! {
         sxy: "Pa", true;
         /// Solids: deviatoric stress Syy (Pa).
         syy: "Pa", true;
+        /// Solids: the mean stress −tr σ/3 (Pa), so σ = −ps I + S. It equals `p`
+        /// except where a solid touches fluid: there `p` is the fluid pressure.
+        ps: "Pa", true;
         /// Solids: shear modulus G (Pa).
         shear: "Pa", false;
         /// Solids: bulk modulus K of the equation of state P = K(ρ/ρ0 − 1) (Pa).

@@ -26,13 +26,13 @@ pub fn tracer_id(p: &Particles, at: [f64; 2]) -> Option<u32> {
 }
 
 /// Columns of a tracer CSV.
-pub const TRACER_HEADER: [&str; 11] = ["t", "x", "y", "disp_x", "disp_y", "u", "v", "p", "sxx", "sxy", "syy"];
+pub const TRACER_HEADER: [&str; 12] = ["t", "x", "y", "disp_x", "disp_y", "u", "v", "p", "sxx", "sxy", "syy", "ps"];
 
 /// The tracer row of particle `id` at time `t` (displacement minimum-image on periodic axes).
-pub fn tracer_row(p: &Particles, domain: &Domain, id: u32, t: f64) -> Option<[f64; 11]> {
+pub fn tracer_row(p: &Particles, domain: &Domain, id: u32, t: f64) -> Option<[f64; 12]> {
     let i = p.id.iter().position(|&k| k == id)?;
     let (dx, dy) = (domain.min_image(0, p.x[i] - p.x0[i]), domain.min_image(1, p.y[i] - p.y0[i]));
-    Some([t, p.x[i], p.y[i], dx, dy, p.u[i], p.v[i], p.p[i], p.sxx[i], p.sxy[i], p.syy[i]])
+    Some([t, p.x[i], p.y[i], dx, dy, p.u[i], p.v[i], p.p[i], p.sxx[i], p.sxy[i], p.syy[i], p.ps[i]])
 }
 
 /// The sample points of a probe, evenly spaced from `from` to `to`.

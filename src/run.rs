@@ -129,7 +129,7 @@ fn report_changes(snap: &ckio::Snapshot, sim: &Simulation, quiet: bool) {
     }
 }
 
-const DIAG_HEADER: [&str; 8] = [
+const DIAG_HEADER: [&str; 9] = [
     "t",
     "step",
     "dt",
@@ -138,6 +138,7 @@ const DIAG_HEADER: [&str; 8] = [
     "max_density_error",
     "pressure_iterations_mean",
     "pressure_residual",
+    "closest_pair_over_dx",
 ];
 
 fn drive(
@@ -159,10 +160,11 @@ fn drive(
     let nf = sim.particles.count(crate::particles::Kind::Fluid);
     if !opts.quiet {
         eprintln!(
-            "{} particles ({} fluid, {} wall), pressure solver {}, t = {:.6e} s -> {:.6e} s",
+            "{} particles ({} fluid, {} wall, {} solid), pressure solver {}, t = {:.6e} s -> {:.6e} s",
             n,
             nf,
-            n - nf,
+            sim.particles.count(crate::particles::Kind::Wall),
+            sim.particles.count(crate::particles::Kind::Solid),
             sim.stepper.solver.name(),
             sim.t,
             t_end
@@ -211,6 +213,7 @@ fn drive(
             sim.density_error(),
             iters_mean,
             sim.last.pressure.relative_residual,
+            sim.closest_pair(),
         ])?;
         for (pts, w) in probe_files.iter_mut() {
             for s in probes::sample(&sim.particles, &domain, pts) {

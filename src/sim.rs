@@ -105,6 +105,8 @@ impl Simulation {
                 n: case.solid_numerics.n,
                 damping: case.solid_numerics.damping,
                 gradient_correction: case.solid_numerics.gradient_correction,
+                formulation: case.solid_numerics.formulation,
+                tl_gradient: case.solid_numerics.tl_gradient,
             },
         };
         let solver = make_solver(&case, case.pressure.solver)
@@ -236,5 +238,29 @@ impl Simulation {
 
     pub fn max_speed(&self) -> f64 {
         max_speed(&self.particles)
+    }
+
+    /// The closest pair of particles now, over the smaller of the two initial
+    /// spacings √(m/ρ0): a clumping (tensile instability) and penetration
+    /// gauge. Taken over the pairs of the last neighbour list, which holds
+    /// every pair closer than the kernel support; ∞ before the first step.
+    pub fn closest_pair(&self) -> f64 {
+        let p = &self.particles;
+        let nl = self.stepper.neighbour_list();
+        if nl.len() != p.len() {
+            return f64::INFINITY;
+        }
+        let d = &self.stepper.settings.domain;
+        let mut best = f64::INFINITY;
+        for a in 0..p.len() {
+            let sa = (p.mass[a] / p.rho0[a]).sqrt();
+            for &b in nl.neighbours(a) {
+                let b = b as usize;
+                let sb = (p.mass[b] / p.rho0[b]).sqrt();
+                let r = d.min_image(0, p.x[a] - p.x[b]).hypot(d.min_image(1, p.y[a] - p.y[b]));
+                best = best.min(r / sa.min(sb));
+            }
+        }
+        best
     }
 }

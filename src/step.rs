@@ -12,9 +12,10 @@ use crate::neighbours::{Domain, NeighbourError, NeighbourList, NeighbourSearch};
 use crate::pairs::{Pairs, gather};
 use crate::particles::{Kind, Particles};
 use crate::physics::body_force::BodyForce;
-use crate::physics::solid_momentum::{self, SolidNumerics};
+use crate::physics::solid_momentum::{self, Formulation, SolidNumerics, TlGradient};
 use crate::physics::{
-    Ctx, continuity, density_diffusion, elastic_stress, poisson, pressure_gradient, shifting, viscous,
+    Ctx, continuity, density_diffusion, elastic_stress, fsi, poisson, pressure_gradient, shifting, total_lagrangian,
+    viscous,
 };
 use rayon::prelude::*;
 use sphfsi_solvers::{PoissonOperator, PressureProblem, PressureSolver, SolveError, SolveStats};
@@ -53,6 +54,28 @@ pub struct Scratch {
     dirichlet: Vec<bool>,
     u_hat: Vec<[f64; 2]>,
     shift: Vec<[f64; 4]>,
+    /// Total-Lagrangian solids: B, F, the first Piola–Kirchhoff and the Cauchy stress.
+    bmat: Vec<[f64; 4]>,
+    defgrad: Vec<[f64; 4]>,
+    pk1: Vec<[f64; 4]>,
+    cauchy: Vec<[f64; 4]>,
+    acc0: Vec<[f64; 2]>,
+    /// Coupled solids: current surface normals.
+    normals: Vec<[f64; 2]>,
+    /// Quadratic total-Lagrangian gradient: R_a per particle, [g_ab, g_ba] per reference pair.
+    qrows: Vec<[f64; 10]>,
+    qweights: Vec<[f64; 4]>,
+}
+
+/// The reference-configuration neighbours of total-Lagrangian solids, on
+/// (x0, y0). Rebuilt after every re-sort (the indices follow the particle
+/// order) and after a restore; derived data, not state.
+#[derive(Default)]
+struct Reference {
+    search: NeighbourSearch,
+    nl: NeighbourList,
+    pairs: Pairs,
+    valid: bool,
 }
 
 /// What one step reports.
@@ -80,6 +103,7 @@ pub struct Stepper {
     search: NeighbourSearch,
     nl: NeighbourList,
     pairs: Pairs,
+    reference: Reference,
     s: Scratch,
 }
 
@@ -106,6 +130,7 @@ impl Stepper {
             search: NeighbourSearch::new(),
             nl: NeighbourList::default(),
             pairs: Pairs::default(),
+            reference: Reference::default(),
             s: Scratch::default(),
         }
     }
@@ -131,11 +156,33 @@ impl Stepper {
                     .morton_permutation(&p.x, &p.y, &p.h, kernel::SUPPORT, &domain)
                     .map_err(|source| StepError::Neighbours { step, source })?;
                 p.permute(&perm);
+                self.reference.valid = false;
             }
             self.search
                 .build(&p.x, &p.y, &p.h, kernel::SUPPORT, &domain, &mut self.nl)
                 .map_err(|source| StepError::Neighbours { step, source })?;
             self.pairs.compute(&self.nl, &p.x, &p.y, &p.h, &domain);
+        }
+        let tl =
+            self.settings.solid.formulation == Formulation::TotalLagrangian && p.kind.contains(&(Kind::Solid as u32));
+        // Fluid–structure coupling (fsi.rs): total-Lagrangian solids with fluid.
+        let coupled = tl && p.kind.contains(&(Kind::Fluid as u32));
+        if tl && (!self.reference.valid || self.reference.nl.len() != n) {
+            let _g = tracing::info_span!("neighbours").entered();
+            let r = &mut self.reference;
+            r.search
+                .build(&p.x0, &p.y0, &p.h, kernel::SUPPORT, &domain, &mut r.nl)
+                .map_err(|source| StepError::Neighbours { step, source })?;
+            r.pairs.compute(&r.nl, &p.x0, &p.y0, &p.h, &domain);
+            self.s.bmat.resize(n, [1.0, 0.0, 0.0, 1.0]);
+            let c0 = Ctx { p, nl: &r.nl, pairs: &r.pairs };
+            gather(&r.nl, &mut self.s.bmat, |a, row| total_lagrangian::correction_matrix(&c0, a, row));
+            if self.settings.solid.tl_gradient == TlGradient::Quadratic {
+                self.s.qrows.resize(n, [0.0; 10]);
+                gather(&r.nl, &mut self.s.qrows, |a, row| total_lagrangian::quadratic_rows(&c0, a, row));
+                total_lagrangian::quadratic_weights(&c0, &self.s.qrows, &mut self.s.qweights);
+            }
+            r.valid = true;
         }
         let s = &mut self.s;
         s.u_t.resize(n, 0.0);
@@ -160,26 +207,87 @@ impl Stepper {
             let num = self.settings.solid;
             if has_solid {
                 s.lmat.resize(n, [1.0, 0.0, 0.0, 1.0]);
-                let kgc = num.gradient_correction;
+                let kgc = num.gradient_correction && !tl;
                 gather(&self.nl, &mut s.lmat, |a, row| elastic_stress::correction_matrix(&c, kgc, a, row));
                 s.art.resize(n, [0.0; 3]);
                 s.sound.resize(n, 0.0);
                 for i in 0..n {
                     if p.is_solid(i) {
                         let sigma = [p.sxx[i] - p.p[i], p.sxy[i], p.syy[i] - p.p[i]];
-                        s.art[i] = solid_momentum::artificial_stress(num.epsilon, sigma, p.rho[i]);
+                        if !tl {
+                            s.art[i] = solid_momentum::artificial_stress(num.epsilon, sigma, p.rho[i]);
+                        }
                         s.sound[i] = p.solid_sound_speed(i);
                     }
                 }
             }
+            if tl {
+                // Elastic force on the reference configuration (total_lagrangian.rs).
+                let r = &self.reference;
+                let c0 = Ctx { p, nl: &r.nl, pairs: &r.pairs };
+                s.defgrad.resize(n, [1.0, 0.0, 0.0, 1.0]);
+                s.pk1.resize(n, [0.0; 4]);
+                s.cauchy.resize(n, [0.0; 4]);
+                s.acc0.resize(n, [0.0; 2]);
+                let (bmat, qw) = (&s.bmat, &s.qweights);
+                let quadratic = num.tl_gradient == TlGradient::Quadratic;
+                gather(&r.nl, &mut s.defgrad, |a, row| {
+                    if quadratic {
+                        total_lagrangian::deformation_gradient_quadratic(&c0, &domain, qw, a, row)
+                    } else {
+                        total_lagrangian::deformation_gradient(&c0, &domain, &bmat[a], a, row)
+                    }
+                });
+                for i in 0..n {
+                    if p.is_solid(i) {
+                        let lambda = p.bulk[i] - 2.0 * p.shear[i] / 3.0;
+                        (s.pk1[i], s.cauchy[i]) = total_lagrangian::stvk(s.defgrad[i], lambda, p.shear[i]);
+                    }
+                }
+                let pk1 = &s.pk1;
+                gather(&r.nl, &mut s.acc0, |a, row| {
+                    if quadratic {
+                        total_lagrangian::acceleration_quadratic(&c0, pk1, qw, a, row)
+                    } else {
+                        total_lagrangian::acceleration(&c0, pk1, bmat, a, row)
+                    }
+                });
+                if coupled {
+                    // Current surface normals (Nanson), for the no-slip condition.
+                    s.normals.resize(n, [0.0; 2]);
+                    for i in 0..n {
+                        s.normals[i] = if p.is_solid(i) {
+                            fsi::current_normal(s.defgrad[i], [p.wall_nx[i], p.wall_ny[i]])
+                        } else {
+                            [0.0; 2]
+                        };
+                    }
+                }
+            }
             let (art, sound, lmat) = (&s.art, &s.sound, &s.lmat);
+            let normals = if coupled { Some(&s.normals[..]) } else { None };
             gather(&self.nl, &mut s.acc, |a, row| {
-                if c.p.is_solid(a) {
+                if c.p.is_solid(a) && tl {
+                    let mut acc = solid_momentum::viscous_acceleration(&c, &num, sound, a, row.clone());
+                    if let Some(normals) = normals {
+                        let f = fsi::viscous_on_solid(&c, normals, beta_max, a, row);
+                        acc = [acc[0] + f[0], acc[1] + f[1]];
+                    }
+                    acc
+                } else if c.p.is_solid(a) {
                     solid_momentum::acceleration(&c, &num, lmat, art, sound, a, row)
                 } else {
-                    viscous::acceleration(&c, beta_max, a, row)
+                    viscous::acceleration(&c, beta_max, normals, a, row)
                 }
             });
+            if tl {
+                for i in 0..n {
+                    if p.is_solid(i) {
+                        s.acc[i][0] += s.acc0[i][0];
+                        s.acc[i][1] += s.acc0[i][1];
+                    }
+                }
+            }
             let g = self.settings.body_force.at(t);
             for i in 0..n {
                 if p.fixed[i] != 0 {
@@ -206,7 +314,9 @@ impl Stepper {
             let _g = tracing::info_span!("continuity").entered();
             s.rho_base.resize(n, 0.0);
             for i in 0..n {
-                s.rho_base[i] = if eos.is_some() || p.is_solid(i) { p.rho[i] } else { p.rho0[i] };
+                // Coupled solids join the projection as the fluid does (fsi.rs).
+                let carried = eos.is_some() || (p.is_solid(i) && !coupled);
+                s.rho_base[i] = if carried { p.rho[i] } else { p.rho0[i] };
             }
             let c = Ctx { p, nl: &self.nl, pairs: &self.pairs };
             let (u_t, v_t) = (&s.u_t, &s.v_t);
@@ -221,6 +331,15 @@ impl Stepper {
             }
             for i in 0..n {
                 s.rho_t[i] = base[i] + dt * (s.drho[i] + s.diffusion[i]);
+            }
+            if tl && !coupled {
+                // A total-Lagrangian solid alone: ρ = ρ0/J with J = det F (of xⁿ).
+                for i in 0..n {
+                    if p.is_solid(i) {
+                        let f = s.defgrad[i];
+                        s.rho_t[i] = p.rho0[i] / (f[0] * f[3] - f[1] * f[2]);
+                    }
+                }
             }
             check_finite(step, t, "continuity", p, &[("provisional density", &s.rho_t)])?;
         }
@@ -250,12 +369,13 @@ impl Stepper {
             }
             rows.par_iter_mut().enumerate().with_min_len(256).for_each(|(a, out)| {
                 let row = nl.offsets[a] as usize..nl.offsets[a + 1] as usize;
-                poisson::coefficients(&c, rho_t, a, row, out);
+                poisson::coefficients(&c, coupled, &c.p.mass, rho_t, a, row, out);
             });
             for i in 0..n {
-                let solid = p.is_solid(i);
-                s.rhs[i] = if solid { 0.0 } else { poisson::rhs(s.rho_t[i], p.rho0[i], dt) };
-                s.dirichlet[i] = solid;
+                // Solids alone keep the pressure of their own stress (Dirichlet rows).
+                let dirichlet = p.is_solid(i) && !coupled;
+                s.rhs[i] = if dirichlet { 0.0 } else { poisson::rhs(s.rho_t[i], p.rho0[i], dt) };
+                s.dirichlet[i] = dirichlet;
             }
             let problem = PressureProblem {
                 op: PoissonOperator { offsets: &nl.offsets, indices: &nl.indices, coeff: &s.coeff },
@@ -267,11 +387,22 @@ impl Stepper {
             check_finite(step, t, "pressure", p, &[("pressure", &p.p)])?;
             stats
         };
-        // Solids: P = K (ρ̃/ρ0 − 1) (Gray et al. 2001), whatever the fluid's pressure step.
+        // Solids' mean stress ps: P = K (ρ̃/ρ0 − 1) (Gray et al. 2001) for the
+        // Jaumann model, −tr σ/3 of the Cauchy stress for the total-Lagrangian
+        // one. Its pressure p is ps, except that a coupled solid keeps the
+        // fluid pressure of the PPE.
         if has_solid {
             for i in 0..n {
                 if p.is_solid(i) {
-                    p.p[i] = p.bulk[i] * (s.rho_t[i] / p.rho0[i] - 1.0);
+                    p.ps[i] = if tl {
+                        let c = s.cauchy[i];
+                        -(c[0] + c[2] + c[3]) / 3.0
+                    } else {
+                        p.bulk[i] * (s.rho_t[i] / p.rho0[i] - 1.0)
+                    };
+                    if !coupled {
+                        p.p[i] = p.ps[i];
+                    }
                 }
             }
         }
@@ -285,12 +416,14 @@ impl Stepper {
             let c = Ctx { p, nl: &self.nl, pairs: &self.pairs };
             let (pr, rho_t, lmat) = (&p.p, &s.rho_t, &s.lmat);
             gather(&self.nl, &mut s.u_hat, |a, row| {
-                if c.p.fixed[a] != 0 {
+                if c.p.fixed[a] != 0 || (tl && c.p.is_solid(a) && !coupled) {
                     [0.0, 0.0]
+                } else if tl && c.p.is_solid(a) {
+                    pressure_gradient::pressure_velocity(&c, None, &c.p.mass, pr, rho_t, dt, a, row)
                 } else if c.p.is_solid(a) {
-                    pressure_gradient::pressure_velocity(&c, Some(lmat), pr, rho_t, dt, a, row)
+                    pressure_gradient::pressure_velocity(&c, Some(lmat), &c.p.mass, pr, rho_t, dt, a, row)
                 } else if c.p.is_fluid(a) {
-                    pressure_gradient::pressure_velocity(&c, None, pr, rho_t, dt, a, row)
+                    pressure_gradient::pressure_velocity(&c, None, &c.p.mass, pr, rho_t, dt, a, row)
                 } else {
                     [0.0, 0.0]
                 }
@@ -303,7 +436,7 @@ impl Stepper {
             let base = &s.rho_base;
             gather(&self.nl, &mut s.drho, |a, row| continuity::density_rate(&c, base, u1, v1, a, row));
             // Deviatoric stress with the new velocity (eq. 5): symplectic in (u, S).
-            if has_solid {
+            if has_solid && !tl {
                 s.sdot.resize(n, [0.0; 3]);
                 let lmat = &s.lmat;
                 gather(&self.nl, &mut s.sdot, |a, row| {
@@ -311,13 +444,27 @@ impl Stepper {
                 });
             }
             for i in 0..n {
-                p.x[i] += 0.5 * dt * (p.u[i] + s.u_t[i]);
-                p.y[i] += 0.5 * dt * (p.v[i] + s.v_t[i]);
+                if tl && p.is_solid(i) {
+                    // Symplectic Euler for the total-Lagrangian solid, whose state
+                    // is its positions: x^{n+1} = xⁿ + Δt u^{n+1}; ρ = ρ0/J; the
+                    // deviatoric Cauchy stress kept for output and probes.
+                    p.x[i] += dt * s.u_t[i];
+                    p.y[i] += dt * s.v_t[i];
+                    let f = s.defgrad[i];
+                    p.rho[i] = p.rho0[i] / (f[0] * f[3] - f[1] * f[2]);
+                    let c = s.cauchy[i];
+                    p.sxx[i] = c[0] + p.ps[i];
+                    p.sxy[i] = c[1];
+                    p.syy[i] = c[2] + p.ps[i];
+                } else {
+                    p.x[i] += 0.5 * dt * (p.u[i] + s.u_t[i]);
+                    p.y[i] += 0.5 * dt * (p.v[i] + s.v_t[i]);
+                    p.rho[i] = s.rho_base[i] + dt * (s.drho[i] + s.diffusion[i]);
+                }
                 p.u[i] = s.u_t[i];
                 p.v[i] = s.v_t[i];
-                p.rho[i] = s.rho_base[i] + dt * (s.drho[i] + s.diffusion[i]);
             }
-            if has_solid {
+            if has_solid && !tl {
                 for i in 0..n {
                     if p.is_solid(i) {
                         p.sxx[i] += dt * s.sdot[i][0];

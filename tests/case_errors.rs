@@ -21,7 +21,16 @@ fn line_of(src: &str, needle: &str) -> usize {
 
 #[test]
 fn the_shipped_cases_are_valid() {
-    for f in ["poiseuille", "couette", "taylor_green"] {
+    for f in [
+        "poiseuille",
+        "couette",
+        "taylor_green",
+        "oscillating_plate",
+        "clamped_beam",
+        "spinning_disc",
+        "turek_hron_csm3",
+        "poiseuille_elastic_walls",
+    ] {
         let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join(format!("cases/{f}.toml"));
         Simulation::from_file(&path).unwrap_or_else(|e| panic!("{f}: {e}"));
     }
@@ -116,4 +125,23 @@ fn unknown_material_and_bad_expression() {
 fn missing_file_names_the_path() {
     let e = Simulation::from_file(std::path::Path::new("no/such/case.toml")).err().unwrap().to_string();
     assert!(e.contains("no/such/case.toml"), "{e}");
+}
+
+const ELASTIC_WALLS: &str = include_str!("../cases/poiseuille_elastic_walls.toml");
+
+#[test]
+fn fluid_with_a_jaumann_solid_is_refused() {
+    let src = ELASTIC_WALLS.replace("formulation = \"total-lagrangian\"", "formulation = \"jaumann\"");
+    let e = error_of(&src);
+    assert!(e.contains("`solid_numerics.formulation`"), "{e}");
+    assert!(e.contains("total-Lagrangian solid only"), "{e}");
+}
+
+#[test]
+fn disc_larger_than_its_block() {
+    let src =
+        include_str!("../cases/spinning_disc.toml").replace("circle = [0.0, 0.0, 0.05]", "circle = [0.0, 0.0, 0.06]");
+    let e = error_of(&src);
+    assert!(e.contains("`solid[0].circle`"), "{e}");
+    assert!(e.contains("inside the block's x and y ranges"), "{e}");
 }

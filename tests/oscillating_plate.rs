@@ -3,13 +3,19 @@
 //! 2π/ω, ω² = E H² k⁴/(12 ρ (1 − ν²)), kL = 1.875 (0.2541 s), the decay of
 //! the tip amplitude per period, and no clumping or fracture.
 //!
-//! NOT YET PASSING, hence `#[ignore]`. Measured with the case's settings
-//! (h = dx, ε = 0.3, kernel-gradient correction): dx = 4 mm, T = 0.308 s
-//! (+21 %); dx = 2 mm, T = 0.2734 s (+7.6 %), amplitude decay 0.1 % per
-//! period, closest pair 0.97 dx; dx = 1 mm (CLI run, one period), T = 0.2657 s
-//! (+4.6 %), within the bound, but its 5-period run (~50 min) has not been
-//! done yet. At ε = 0 the particles clump (closest pair 0.64 dx after 0.6 s at
-//! dx = 2 mm).
+//! Plane-strain Timoshenko theory (shear and rotary inertia, κ = 5/6; a
+//! finite-element solve of it) gives 0.2565 s, 0.95 % longer.
+//!
+//! Total-Lagrangian solid with the quadratic gradient (the case file's
+//! model): dx = 4 mm, T = 0.2711 s (+6.7 %); dx = 2 mm, T = 0.2616 s (+3.0 %).
+//!
+//! The seed's hypo-elastic (Jaumann) model, with h = dx, ε = 0.3 and the
+//! kernel-gradient correction: dx = 4 mm, T = 0.308 s (+21 %); dx = 2 mm,
+//! T = 0.2734 s (+7.6 %), amplitude decay 0.1 % per period, closest pair
+//! 0.97 dx; dx = 1 mm (CLI run, one period), T = 0.2657 s (+4.6 %). At ε = 0
+//! it is softer still (0.33 s at 2 mm) and the particles clump (closest pair
+//! 0.64 dx after 0.6 s): the artificial stress stiffens it. Its tests are
+//! `#[ignore]`d and fail the bound at 2 and 4 mm.
 
 use sphfsi::Simulation;
 use std::path::Path;
@@ -22,10 +28,14 @@ struct PlateRun {
     min_distance_over_dx: f64,
 }
 
-fn run_plate(dx: f64, t_end: f64) -> PlateRun {
+fn run_plate(dx: f64, t_end: f64, tl: bool) -> PlateRun {
     let base =
         std::fs::read_to_string(Path::new(env!("CARGO_MANIFEST_DIR")).join("cases/oscillating_plate.toml")).unwrap();
-    let src = base.replace("dx = 0.002", &format!("dx = {dx:e}"));
+    let mut src = base.replace("dx = 0.002", &format!("dx = {dx:e}"));
+    if !tl {
+        // The case file is total-Lagrangian; the seed's hypo-elastic model instead:
+        src = src.replace("formulation = \"total-lagrangian\"", "formulation = \"jaumann\"");
+    }
     let case = sphfsi::case::parse(&src, "oscillating_plate").unwrap();
     let mut sim = Simulation::new(case, "oscillating_plate", &src).unwrap();
     let p = &sim.particles;
@@ -83,22 +93,45 @@ fn check(r: &PlateRun, label: &str) {
     assert!(r.min_distance_over_dx > 0.5, "{label}: particles clumped ({} dx)", r.min_distance_over_dx);
 }
 
+/// Total-Lagrangian (quadratic gradient), dx = 2 mm, 1.5 periods: the CI version.
+#[test]
+fn oscillating_plate_total_lagrangian_dx2mm() {
+    check(&run_plate(0.002, 0.42, true), "total-Lagrangian, dx = 2 mm");
+}
+
+/// Total-Lagrangian, dx = 2 mm, five periods (amplitude decay, clumping).
 #[test]
 #[ignore]
-fn oscillating_plate_dx2mm_two_periods() {
-    check(&run_plate(0.002, 0.6), "dx = 2 mm");
+fn oscillating_plate_total_lagrangian_dx2mm_five_periods() {
+    check(&run_plate(0.002, 1.27, true), "total-Lagrangian, dx = 2 mm");
+}
+
+/// Total-Lagrangian, dx = 4 mm (5 particles through the thickness): resolution study.
+#[test]
+#[ignore]
+fn oscillating_plate_total_lagrangian_dx4mm() {
+    check(&run_plate(0.004, 0.6, true), "total-Lagrangian, dx = 4 mm");
+}
+
+// The seed's hypo-elastic (Jaumann) model, for comparison (fails the 5 % bound
+// below dx = 1 mm; see the module comment).
+
+#[test]
+#[ignore]
+fn oscillating_plate_jaumann_dx2mm_two_periods() {
+    check(&run_plate(0.002, 0.6, false), "Jaumann, dx = 2 mm");
 }
 
 /// dx = 4 mm: 5 particles through the thickness (reported, for the resolution study).
 #[test]
 #[ignore]
-fn oscillating_plate_dx4mm_two_periods() {
-    check(&run_plate(0.004, 0.6), "dx = 4 mm");
+fn oscillating_plate_jaumann_dx4mm_two_periods() {
+    check(&run_plate(0.004, 0.6, false), "Jaumann, dx = 4 mm");
 }
 
 /// Full version: dx = 1 mm (20 particles through the thickness), 5 periods (~50 min).
 #[test]
 #[ignore]
-fn oscillating_plate_dx1mm_five_periods() {
-    check(&run_plate(0.001, 1.27), "dx = 1 mm");
+fn oscillating_plate_jaumann_dx1mm_five_periods() {
+    check(&run_plate(0.001, 1.27, false), "Jaumann, dx = 1 mm");
 }

@@ -39,7 +39,27 @@ impl Lcg {
 }
 
 /// The faces of wall block `w` that touch a fluid block: (outward normal, face coordinate).
-fn fluid_faces(w: &WallBlock, fluids: &[FluidBlock], domain: &Domain, tol: f64) -> Vec<([f64; 2], f64)> {
+/// An axis-aligned block.
+struct Rect {
+    x: [f64; 2],
+    y: [f64; 2],
+}
+
+/// The nearest of `faces` (outward normal, coordinate) to (x, y), and the
+/// depth of the point behind it (≥ 0).
+fn nearest_face(faces: &[([f64; 2], f64)], x: f64, y: f64) -> ([f64; 2], f64) {
+    let (n, depth) = faces
+        .iter()
+        .map(|&(n, c)| {
+            let d = if n[0].abs() >= n[1].abs() { (c - x) * n[0].signum() } else { (c - y) * n[1].signum() };
+            (n, d)
+        })
+        .min_by(|a, b| a.1.total_cmp(&b.1))
+        .unwrap_or(([0.0, 0.0], 0.0));
+    (n, depth.max(0.0))
+}
+
+fn fluid_faces(w: &Rect, fluids: &[FluidBlock], domain: &Domain, tol: f64) -> Vec<([f64; 2], f64)> {
     let mut out = Vec::new();
     let overlaps = |a: [f64; 2], b: [f64; 2], axis: usize| {
         let direct = a[1].min(b[1]) - a[0].max(b[0]) > tol;
@@ -82,12 +102,15 @@ pub fn domain(case: &CaseFile) -> Domain {
     Domain { periodic: [case.domain.periodic_x.map(|r| (r[0], r[1])), case.domain.periodic_y.map(|r| (r[0], r[1]))] }
 }
 
-pub fn body_force(case: &CaseFile) -> BodyForce {
-    let sig = |s: SignalSpec| match s {
+fn signal(s: SignalSpec) -> Signal {
+    match s {
         SignalSpec::Constant(a) => Signal::constant(a),
         SignalSpec::Pulsed(p) => Signal { a: p.a, b: p.b, period: p.period },
-    };
-    BodyForce { x: sig(case.body_force.x), y: sig(case.body_force.y) }
+    }
+}
+
+pub fn body_force(case: &CaseFile) -> BodyForce {
+    BodyForce { x: signal(case.body_force.x), y: signal(case.body_force.y) }
 }
 
 /// The particles of a validated case, fluid first, then walls, in block order.
@@ -132,12 +155,20 @@ pub fn particles(case: &CaseFile) -> Result<Particles, WallNormalError> {
         let m = &case.materials[&b.material];
         let sdx = b.dx.unwrap_or(dx);
         let (eu, ev) = (value(&b.velocity[0]), value(&b.velocity[1]));
-        for (x, y) in lattice(b.x, b.y, sdx) {
+        // Fluid-facing faces: the reference normals and depths of the no-slip
+        // condition on the deforming surface (none for a solid without fluid).
+        let faces = fluid_faces(&Rect { x: b.x, y: b.y }, &case.fluid, &dom, 1e-6 * sdx);
+        let keep = |x: f64, y: f64| b.circle.is_none_or(|[xc, yc, r]| (x - xc).hypot(y - yc) <= r);
+        for (x, y) in lattice(b.x, b.y, sdx).filter(|&(x, y)| keep(x, y)) {
             let i = add(&mut p, x, y, m, Kind::Solid, mat_index(&b.material), (nf + nw + si) as u32);
             p.mass[i] = m.density * sdx * sdx;
             p.h[i] = sdx * case.particles.h_over_dx;
             p.shear[i] = m.shear_modulus.unwrap_or(0.0);
             p.bulk[i] = m.bulk_modulus.unwrap_or(0.0);
+            let (n, depth) = nearest_face(&faces, x, y);
+            p.wall_nx[i] = n[0];
+            p.wall_ny[i] = n[1];
+            p.wall_depth[i] = depth;
             let clamped = b.clamp.iter().any(|c| x >= c[0] && x <= c[1] && y >= c[2] && y <= c[3]);
             if clamped {
                 p.fixed[i] = 1;
@@ -161,7 +192,7 @@ pub fn particles(case: &CaseFile) -> Result<Particles, WallNormalError> {
                 };
                 vec![(n, c)]
             }
-            None => fluid_faces(w, &case.fluid, &dom, 1e-6 * dx),
+            None => fluid_faces(&Rect { x: w.x, y: w.y }, &case.fluid, &dom, 1e-6 * dx),
         };
         if faces.is_empty() {
             return Err(WallNormalError { index: wi, name: w.name.clone() });
@@ -171,17 +202,10 @@ pub fn particles(case: &CaseFile) -> Result<Particles, WallNormalError> {
             p.u[i] = w.velocity[0];
             p.v[i] = w.velocity[1];
             // Nearest fluid-facing face.
-            let (n, depth) = faces
-                .iter()
-                .map(|&(n, c)| {
-                    let d = if n[0].abs() >= n[1].abs() { (c - x) * n[0].signum() } else { (c - y) * n[1].signum() };
-                    (n, d)
-                })
-                .min_by(|a, b| a.1.total_cmp(&b.1))
-                .unwrap_or(([0.0, 1.0], 0.0));
+            let (n, depth) = nearest_face(&faces, x, y);
             p.wall_nx[i] = n[0];
             p.wall_ny[i] = n[1];
-            p.wall_depth[i] = depth.max(0.0);
+            p.wall_depth[i] = depth;
         }
     }
     Ok(p)

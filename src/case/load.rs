@@ -161,11 +161,26 @@ impl Validator<'_> {
             ));
         }
         if !case.fluid.is_empty() && !case.solid.is_empty() {
-            return Err(self.err(
-                top(""),
-                "solid",
-                "fluid and elastic solids in one case need the fluid–structure coupling, which is not implemented yet",
-            ));
+            use crate::physics::solid_momentum::Formulation;
+            if case.solid_numerics.formulation != Formulation::TotalLagrangian {
+                return Err(self.err(
+                    top("solid_numerics"),
+                    "formulation",
+                    "fluid–structure coupling is implemented for the total-Lagrangian solid only; \
+                     expected formulation = \"total-lagrangian\"",
+                ));
+            }
+            let first = &case.fluid[0].material;
+            if let Some((i, f)) = case.fluid.iter().enumerate().find(|(_, f)| &f.material != first) {
+                return Err(self.err(
+                    Loc { table: "fluid", index: Some(i) },
+                    "material",
+                    format!(
+                        "`{}`: with elastic solids every fluid block must use one material (`{first}`)",
+                        f.material
+                    ),
+                ));
+            }
         }
         for (key, r) in [("periodic_x", case.domain.periodic_x), ("periodic_y", case.domain.periodic_y)] {
             if let Some(r) = r {
@@ -260,6 +275,19 @@ impl Validator<'_> {
                         loc,
                         "clamp",
                         format!("{c:?}: expected [x_min, x_max, y_min, y_max] with max > min (m)"),
+                    ));
+                }
+            }
+            if let Some([xc, yc, r]) = b.circle {
+                let inside = xc - r >= b.x[0] - 1e-12 && xc + r <= b.x[1] + 1e-12;
+                let inside = inside && yc - r >= b.y[0] - 1e-12 && yc + r <= b.y[1] + 1e-12;
+                if !(xc.is_finite() && yc.is_finite() && r.is_finite() && r >= 2.0 * sdx && inside) {
+                    return Err(self.err(
+                        loc,
+                        "circle",
+                        format!(
+                            "[{xc}, {yc}, {r}]: expected [x_c, y_c, r] (m) with r ≥ 2 dx, inside the block's x and y ranges"
+                        ),
                     ));
                 }
             }

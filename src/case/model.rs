@@ -160,6 +160,9 @@ pub struct SolidBlock {
     /// Rectangles [x_min, x_max, y_min, y_max] (m) whose particles are held fixed.
     #[serde(default)]
     pub clamp: Vec<[f64; 4]>,
+    /// Keep only the lattice points inside this circle [x_c, y_c, r] (m): a disc
+    /// cut from the block's rectangle.
+    pub circle: Option<[f64; 3]>,
 }
 
 /// Artificial viscosity and stress of the solids (Gray et al. 2001), and an
@@ -181,6 +184,12 @@ pub struct SolidNumericsSpec {
     /// Kernel-gradient correction (Bonet & Lok 1999) of the velocity gradient.
     #[serde(default = "yes")]
     pub gradient_correction: bool,
+    /// "jaumann" (the seed's hypo-elastic model, default) or "total-lagrangian".
+    #[serde(default)]
+    pub formulation: crate::physics::solid_momentum::Formulation,
+    /// Total-Lagrangian only: "quadratic" (default) or "kernel-corrected".
+    #[serde(default)]
+    pub tl_gradient: crate::physics::solid_momentum::TlGradient,
 }
 
 impl Default for SolidNumericsSpec {
@@ -192,6 +201,8 @@ impl Default for SolidNumericsSpec {
             n: as_n(),
             damping: 0.0,
             gradient_correction: true,
+            formulation: Default::default(),
+            tl_gradient: Default::default(),
         }
     }
 }

@@ -58,6 +58,35 @@ pub fn corrected(l: &[f64; 4], wx: f64, wy: f64) -> (f64, f64) {
     (l[0] * wx + l[1] * wy, l[2] * wx + l[3] * wy)
 }
 
+/// The velocity gradient grad[i][j] = ∂u_i/∂x_j of solid particle `a` for the
+/// velocity field (u, v), from its own body's neighbours with the correction
+/// matrix `l` of `a`.
+pub fn velocity_gradient(
+    c: &Ctx,
+    l: &[f64; 4],
+    u: &[f64],
+    v: &[f64],
+    a: usize,
+    row: std::ops::Range<usize>,
+) -> [[f64; 2]; 2] {
+    let p = c.p;
+    let (mut dudx, mut dudy, mut dvdx, mut dvdy) = (0.0, 0.0, 0.0, 0.0);
+    for k in row {
+        let b = c.nl.indices[k] as usize;
+        if !same_body(c, a, b) {
+            continue;
+        }
+        let vol = p.mass[b] / p.rho[b];
+        let (wx, wy) = corrected(l, c.pairs.f[k] * c.pairs.dx[k], c.pairs.f[k] * c.pairs.dy[k]);
+        let (du, dv) = (u[b] - u[a], v[b] - v[a]);
+        dudx += vol * du * wx;
+        dudy += vol * du * wy;
+        dvdx += vol * dv * wx;
+        dvdy += vol * dv * wy;
+    }
+    [[dudx, dudy], [dvdx, dvdy]]
+}
+
 /// [Ṡxx, Ṡxy, Ṡyy] of solid particle `a` for the velocity field (u, v), with
 /// the correction matrix `l` of `a`; 0 for other particles.
 pub fn stress_rate(
@@ -73,21 +102,7 @@ pub fn stress_rate(
     if !p.is_solid(a) {
         return [0.0; 3];
     }
-    let (mut dudx, mut dudy, mut dvdx, mut dvdy) = (0.0, 0.0, 0.0, 0.0);
-    for k in row {
-        let b = c.nl.indices[k] as usize;
-        if !same_body(c, a, b) {
-            continue;
-        }
-        let vol = p.mass[b] / p.rho[b];
-        let (wx, wy) = corrected(l, c.pairs.f[k] * c.pairs.dx[k], c.pairs.f[k] * c.pairs.dy[k]);
-        let (du, dv) = (u[b] - u[a], v[b] - v[a]);
-        dudx += vol * du * wx;
-        dudy += vol * du * wy;
-        dvdx += vol * dv * wx;
-        dvdy += vol * dv * wy;
-    }
-    jaumann(g, [p.sxx[a], p.sxy[a], p.syy[a]], [[dudx, dudy], [dvdx, dvdy]])
+    jaumann(g, [p.sxx[a], p.sxy[a], p.syy[a]], velocity_gradient(c, l, u, v, a, row))
 }
 
 /// Eq. 5 for the stress s = [Sxx, Sxy, Syy] and velocity gradient grad[i][j] = ∂u_i/∂x_j.

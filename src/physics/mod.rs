@@ -6,10 +6,12 @@ pub mod body_force;
 pub mod continuity;
 pub mod density_diffusion;
 pub mod elastic_stress;
+pub mod fsi;
 pub mod poisson;
 pub mod pressure_gradient;
 pub mod shifting;
 pub mod solid_momentum;
+pub mod total_lagrangian;
 pub mod viscous;
 
 use crate::neighbours::NeighbourList;
@@ -25,14 +27,15 @@ pub struct Ctx<'a> {
 }
 
 /// Whether particles a and b interact in continuity and the pressure terms:
-/// fluid and walls with each other; a solid with its own body only. (Fluid–
-/// solid coupling belongs to the FSI step, not implemented yet.)
+/// fluid and walls with each other; a solid with its own body, and with the
+/// fluid (the coupling of `fsi`); never a solid with a rigid wall.
 #[inline]
 pub fn interacts(p: &Particles, a: usize, b: usize) -> bool {
     match (p.is_solid(a), p.is_solid(b)) {
         (false, false) => true,
         (true, true) => p.block[a] == p.block[b],
-        _ => false,
+        (true, false) => p.is_fluid(b),
+        (false, true) => p.is_fluid(a),
     }
 }
 

@@ -7,19 +7,29 @@
 
 use super::{Ctx, eta2};
 
-/// Fills B_ab for the entries of row `a`.
-pub fn coefficients(c: &Ctx, rho_t: &[f64], a: usize, row: std::ops::Range<usize>, out: &mut [f64]) {
+/// Fills B_ab for the entries of row `a`, with the masses `mass` and
+/// provisional densities `rho_t`. Solids coupled to a fluid (`fsi`) are rows
+/// like fluid ones; solids alone (`coupled` false) take their pressure from
+/// their own stress: no PPE coupling, Dirichlet rows.
+pub fn coefficients(
+    c: &Ctx,
+    coupled: bool,
+    mass: &[f64],
+    rho_t: &[f64],
+    a: usize,
+    row: std::ops::Range<usize>,
+    out: &mut [f64],
+) {
     let p = c.p;
     for (o, k) in out.iter_mut().zip(row) {
         let b = c.nl.indices[k] as usize;
-        // Solids take their pressure from their equation of state: no PPE coupling.
-        if p.is_solid(a) || p.is_solid(b) {
+        if ((p.is_solid(a) || p.is_solid(b)) && !coupled) || !super::interacts(p, a, b) {
             *o = 0.0;
             continue;
         }
         let r2 = c.pairs.r2[k];
         let s = rho_t[a] + rho_t[b];
-        *o = -8.0 * p.mass[b] / (s * s) * c.pairs.f[k] * r2 / (r2 + eta2(c.pairs.h[k]));
+        *o = -8.0 * mass[b] / (s * s) * c.pairs.f[k] * r2 / (r2 + eta2(c.pairs.h[k]));
     }
 }
 

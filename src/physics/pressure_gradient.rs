@@ -10,10 +10,13 @@
 use super::Ctx;
 use super::elastic_stress::corrected;
 
-/// û of particle `a` (m/s).
+/// û of particle `a` (m/s), with the masses `mass` and provisional densities
+/// `rho_t` of the pair terms.
+#[allow(clippy::too_many_arguments)] // the fields of eq. 25, each a separate array
 pub fn pressure_velocity(
     c: &Ctx,
     lmat: Option<&[[f64; 4]]>,
+    mass: &[f64],
     pressure: &[f64],
     rho_t: &[f64],
     dt: f64,
@@ -34,8 +37,8 @@ pub fn pressure_velocity(
             Some(l) => (corrected(&l[a], wx, wy), corrected(&l[b], wx, wy)),
             None => ((wx, wy), (wx, wy)),
         };
-        sx += p.mass[b] * (pa * gax + pb * gbx);
-        sy += p.mass[b] * (pa * gay + pb * gby);
+        sx += mass[b] * (pa * gax + pb * gbx);
+        sy += mass[b] * (pa * gay + pb * gby);
     }
     [-dt * sx, -dt * sy]
 }

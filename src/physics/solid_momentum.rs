@@ -35,6 +35,34 @@ pub struct SolidNumerics {
     pub damping: f64,
     /// Kernel-gradient correction of the velocity gradient (strain rate and spin).
     pub gradient_correction: bool,
+    /// Which elastic model: the seed's hypo-elastic Jaumann-rate one or the total-Lagrangian one.
+    pub formulation: Formulation,
+    /// The gradient of the total-Lagrangian formulation.
+    pub tl_gradient: TlGradient,
+}
+
+/// The reference-configuration gradient of the total-Lagrangian solid
+/// (case file `[solid_numerics] tl_gradient`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default, serde::Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum TlGradient {
+    /// Bonet–Lok corrected kernel gradient: exact for linear fields.
+    KernelCorrected,
+    /// Quadratic moving-least-squares fit: exact for quadratic fields (bending).
+    #[default]
+    Quadratic,
+}
+
+/// The elastic solid model (case file `[solid_numerics] formulation`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default, serde::Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Formulation {
+    /// Seed eqs. 5–8 and 15 (Gray, Monaghan & Swift 2001): updated Lagrangian,
+    /// Jaumann stress rate, equation-of-state pressure, artificial stress.
+    #[default]
+    Jaumann,
+    /// `total_lagrangian`: St Venant–Kirchhoff on the reference configuration.
+    TotalLagrangian,
 }
 
 /// The artificial stress R_a = [Rxx, Rxy, Ryy] of a particle with stress
@@ -83,17 +111,8 @@ pub fn acceleration(
         // Deviatoric stress, corrected gradients.
         ax += m * (sa[0] * ga.0 + sa[1] * ga.1 + p.sxx[b] * rb2 * gb.0 + p.sxy[b] * rb2 * gb.1);
         ay += m * (sa[1] * ga.0 + sa[2] * ga.1 + p.sxy[b] * rb2 * gb.0 + p.syy[b] * rb2 * gb.1);
-        let (mut txx, mut txy, mut tyy) = (0.0, 0.0, 0.0);
-        // Artificial viscosity.
-        let vdotx = (p.u[a] - p.u[b]) * dx + (p.v[a] - p.v[b]) * dy;
-        if vdotx < 0.0 {
-            let mu = h * vdotx / (r2 + 0.01 * h * h);
-            let cbar = 0.5 * (sound[a] + sound[b]);
-            let rhobar = 0.5 * (p.rho[a] + p.rho[b]);
-            let pi = (-num.alpha * cbar * mu + num.beta * mu * mu) / rhobar;
-            txx -= pi;
-            tyy -= pi;
-        }
+        let pi = viscosity(c, num, sound, a, k);
+        let (mut txx, mut txy, mut tyy) = (-pi, 0.0, -pi);
         // Artificial stress.
         if num.epsilon > 0.0 {
             let fab = (kernel::w(r2.sqrt(), h) / w_dp).powi(num.n);
@@ -104,6 +123,49 @@ pub fn acceleration(
         // ∇_a W = f (dx, dy).
         ax += m * (txx * wx + txy * wy);
         ay += m * (txy * wx + tyy * wy);
+    }
+    [ax - num.damping * p.u[a], ay - num.damping * p.v[a]]
+}
+
+/// Monaghan's Π_ab for the pair entry `k` = (a, b) of the current neighbour list.
+#[inline]
+fn viscosity(c: &Ctx, num: &SolidNumerics, sound: &[f64], a: usize, k: usize) -> f64 {
+    let p = c.p;
+    let b = c.nl.indices[k] as usize;
+    let (dx, dy, r2, h) = (c.pairs.dx[k], c.pairs.dy[k], c.pairs.r2[k], c.pairs.h[k]);
+    let vdotx = (p.u[a] - p.u[b]) * dx + (p.v[a] - p.v[b]) * dy;
+    if vdotx >= 0.0 {
+        return 0.0;
+    }
+    let mu = h * vdotx / (r2 + 0.01 * h * h);
+    let cbar = 0.5 * (sound[a] + sound[b]);
+    let rhobar = 0.5 * (p.rho[a] + p.rho[b]);
+    (-num.alpha * cbar * mu + num.beta * mu * mu) / rhobar
+}
+
+/// The artificial-viscosity acceleration −Σ_b m_b Π_ab ∇_a W_ab of solid
+/// particle `a` over its own body, minus the damping γu: the dissipation of the
+/// total-Lagrangian solid (`total_lagrangian`).
+pub fn viscous_acceleration(
+    c: &Ctx,
+    num: &SolidNumerics,
+    sound: &[f64],
+    a: usize,
+    row: std::ops::Range<usize>,
+) -> [f64; 2] {
+    let p = c.p;
+    if !p.is_solid(a) {
+        return [0.0, 0.0];
+    }
+    let (mut ax, mut ay) = (0.0, 0.0);
+    for k in row {
+        let b = c.nl.indices[k] as usize;
+        if !same_body(c, a, b) {
+            continue;
+        }
+        let pi = viscosity(c, num, sound, a, k);
+        ax -= p.mass[b] * pi * c.pairs.f[k] * c.pairs.dx[k];
+        ay -= p.mass[b] * pi * c.pairs.f[k] * c.pairs.dy[k];
     }
     [ax - num.damping * p.u[a], ay - num.damping * p.v[a]]
 }

@@ -11,7 +11,15 @@ use crate::boundary::walls;
 use crate::particles::Kind;
 
 /// Viscous acceleration of fluid particle `a` (m/s²). Zero for walls.
-pub fn acceleration(c: &Ctx, beta_max: f64, a: usize, row: std::ops::Range<usize>) -> [f64; 2] {
+/// `solid_normals`: the current surface normals of coupled elastic solids
+/// (`fsi`); None when no solid touches the fluid.
+pub fn acceleration(
+    c: &Ctx,
+    beta_max: f64,
+    solid_normals: Option<&[[f64; 2]]>,
+    a: usize,
+    row: std::ops::Range<usize>,
+) -> [f64; 2] {
     let p = c.p;
     if !p.is_fluid(a) {
         return [0.0, 0.0];
@@ -20,7 +28,12 @@ pub fn acceleration(c: &Ctx, beta_max: f64, a: usize, row: std::ops::Range<usize
     for k in row {
         let b = c.nl.indices[k] as usize;
         if p.is_solid(b) {
-            continue; // fluid–solid coupling: the FSI step (not implemented yet)
+            if let Some(normals) = solid_normals {
+                let acc = crate::physics::fsi::viscous_pair(c, normals, beta_max, a, b, k, 1.0);
+                ax += acc[0];
+                ay += acc[1];
+            }
+            continue;
         }
         let (ux, uy, mu_b) = if p.is_fluid(b) {
             (p.u[a] - p.u[b], p.v[a] - p.v[b], p.mu[b])

@@ -1,0 +1,193 @@
+//! Fluid–structure coupling (physics/fsi.rs): no-slip on elastic walls and the
+//! exact exchange of momentum between fluid and solid.
+
+use sphfsi::Simulation;
+use sphfsi::analytic::AnalyticKind;
+use sphfsi::particles::Particles;
+use std::path::Path;
+
+fn load(src: &str, name: &str) -> Simulation {
+    let case = sphfsi::case::parse(src, name).unwrap();
+    Simulation::new(case, name, src).unwrap()
+}
+
+/// Start-up Poiseuille flow between clamped elastic walls
+/// (`cases/poiseuille_elastic_walls.toml`) against the Morris series, with the
+/// bound of the rigid-wall channel test, 1 % of the peak speed. `n` particles
+/// across; the walls keep 6 layers.
+fn elastic_walls(n: usize, taus: &[f64]) {
+    let src =
+        std::fs::read_to_string(Path::new(env!("CARGO_MANIFEST_DIR")).join("cases/poiseuille_elastic_walls.toml"))
+            .unwrap();
+    let dx = 1.0e-3 / n as f64;
+    let (w, c) = (6.0 * dx, 3.0 * dx);
+    let src = src
+        .replace("dx = 2.5e-5", &format!("dx = {dx:e}"))
+        .replace("y = [-1.5e-4, 0.0]", &format!("y = [{:e}, 0.0]", -w))
+        .replace("clamp = [[0.0, 5.0e-4, -1.5e-4, -7.5e-5]]", &format!("clamp = [[0.0, 5.0e-4, {:e}, {:e}]]", -w, -c))
+        .replace("y = [1.0e-3, 1.15e-3]", &format!("y = [1.0e-3, {:e}]", 1.0e-3 + w))
+        .replace(
+            "clamp = [[0.0, 5.0e-4, 1.075e-3, 1.15e-3]]",
+            &format!("clamp = [[0.0, 5.0e-4, {:e}, {:e}]]", 1.0e-3 + c, 1.0e-3 + w),
+        );
+    let mut sim = load(&src, "poiseuille_elastic_walls");
+    for &tau in taus {
+        sim.advance_to(tau, |_| {}).unwrap();
+        let e = sphfsi::analytic::error(AnalyticKind::Poiseuille, &sim, 0.0);
+        let p = &sim.particles;
+        let moved = (0..p.len())
+            .filter(|&i| p.is_solid(i))
+            .map(|i| (p.x[i] - p.x0[i]).abs().max((p.y[i] - p.y0[i]).abs()))
+            .fold(0.0, f64::max);
+        eprintln!(
+            "elastic walls, {n} across, tau = {tau}: Linf/V0 = {:.3} %, largest wall displacement {moved:.2e} m",
+            100.0 * e
+        );
+        assert!(e <= 0.01, "tau = {tau}: {:.3} % of the peak speed", 100.0 * e);
+        assert!(moved < 0.01 * dx, "the walls moved by {moved:e} m");
+    }
+}
+
+/// The traction the fluid puts on the solid: in steady Poiseuille flow each
+/// wall carries the shear stress τ_w = ρ F L/2 = 5e-5 Pa. The body force F
+/// acts on the wall too, so at depth d below the wall surface the shear
+/// stress is τ_w + ρ_s F d, and between the outermost free layer (d = Δx/2)
+/// and the first free one (d = 5Δx/2) of a soft wall (G = 0.75 Pa,
+/// K = 7.5 Pa) the mean shear strain is γ = (τ_w + ρ_s F 1.5Δx)/G. It is
+/// measured as the difference of the two layers' mean x-displacements over
+/// their distance 2Δx, on both walls; 20 across, t = 1 s (τ = 1, steady to
+/// 5e-5).
+#[test]
+fn fluid_shear_strains_soft_walls() {
+    let (n, g) = (20usize, 0.75);
+    let src =
+        std::fs::read_to_string(Path::new(env!("CARGO_MANIFEST_DIR")).join("cases/poiseuille_elastic_walls.toml"))
+            .unwrap();
+    let dx = 1.0e-3 / n as f64;
+    let (w, c) = (6.0 * dx, 3.0 * dx);
+    let src = src
+        .replace("dx = 2.5e-5", &format!("dx = {dx:e}"))
+        .replace("shear_modulus = 1.0e3", &format!("shear_modulus = {g:e}"))
+        .replace("bulk_modulus = 1.0e4", &format!("bulk_modulus = {:e}", 10.0 * g))
+        .replace("y = [-1.5e-4, 0.0]", &format!("y = [{:e}, 0.0]", -w))
+        .replace("clamp = [[0.0, 5.0e-4, -1.5e-4, -7.5e-5]]", &format!("clamp = [[0.0, 5.0e-4, {:e}, {:e}]]", -w, -c))
+        .replace("y = [1.0e-3, 1.15e-3]", &format!("y = [1.0e-3, {:e}]", 1.0e-3 + w))
+        .replace(
+            "clamp = [[0.0, 5.0e-4, 1.075e-3, 1.15e-3]]",
+            &format!("clamp = [[0.0, 5.0e-4, {:e}, {:e}]]", 1.0e-3 + c, 1.0e-3 + w),
+        );
+    let mut sim = load(&src, "soft_walls");
+    sim.advance_to(1.0, |_| {}).unwrap();
+    let p = &sim.particles;
+    // Mean x-displacement of the solid layer whose initial y is `y`.
+    let layer = |y: f64| {
+        let ids: Vec<usize> = (0..p.len()).filter(|&i| p.is_solid(i) && (p.y0[i] - y).abs() < 0.25 * dx).collect();
+        assert!(!ids.is_empty(), "no layer at y = {y}");
+        ids.iter().map(|&i| p.x[i] - p.x0[i]).sum::<f64>() / ids.len() as f64
+    };
+    let (rho, f) = (1000.0, 1.0e-4);
+    let want = (rho * f * 1.0e-3 / 2.0 + rho * f * 1.5 * dx) / g;
+    // Bottom wall: free layers at y = −2.5dx (first) … −0.5dx (outermost, against the fluid).
+    let bottom = (layer(-0.5 * dx) - layer(-2.5 * dx)) / (2.0 * dx);
+    // Top wall: the fluid drags its surface along +x too.
+    let top = (layer(1.0e-3 + 0.5 * dx) - layer(1.0e-3 + 2.5 * dx)) / (2.0 * dx);
+    let e = sphfsi::analytic::error(AnalyticKind::Poiseuille, &sim, 0.0);
+    eprintln!(
+        "soft walls: shear strain bottom {bottom:.4e}, top {top:.4e}, expected {want:.4e} ({:+.1} %, {:+.1} %); flow Linf/V0 {:.2} %",
+        100.0 * (bottom / want - 1.0),
+        100.0 * (top / want - 1.0),
+        100.0 * e
+    );
+    for (name, v) in [("bottom", bottom), ("top", top)] {
+        assert!((v / want - 1.0).abs() <= 0.05, "{name} wall strain {v:e} against {want:e}");
+    }
+}
+
+/// 20 across, τ = 0.0225 (rigid walls at 20 across: 0.28 %).
+#[test]
+fn poiseuille_between_elastic_walls_20() {
+    elastic_walls(20, &[0.0225]);
+}
+
+/// 40 across to τ = 0.1125 (rigid walls: 0.081 % at τ = 0.0225, 0.20 % at 0.1125).
+#[test]
+#[ignore]
+fn poiseuille_between_elastic_walls_40() {
+    elastic_walls(40, &[0.0225, 0.1125]);
+}
+
+fn momentum(p: &Particles) -> [f64; 2] {
+    let mut m = [0.0, 0.0];
+    for i in 0..p.len() {
+        m[0] += p.mass[i] * p.u[i];
+        m[1] += p.mass[i] * p.v[i];
+    }
+    m
+}
+
+/// A free elastic block (ρ = 1500) moving through water at rest in a
+/// periodic box: every fluid–solid pair force (pressure and viscous) acts on
+/// both partners with opposite signs, so the total momentum stays at its
+/// initial value to round-off while it passes from the solid to the fluid.
+#[test]
+fn fluid_solid_momentum_exchange_is_exact() {
+    let src = r#"
+[materials.water]
+density = 1000.0
+viscosity = 1.0e-3
+[materials.rubber]
+density = 1500.0
+shear_modulus = 2.0e3
+bulk_modulus = 2.0e4
+[particles]
+dx = 1.0e-3
+[domain]
+periodic_x = [0.0, 0.04]
+periodic_y = [0.0, 0.04]
+[[fluid]]
+material = "water"
+x = [0.0, 0.015]
+y = [0.0, 0.04]
+[[fluid]]
+material = "water"
+x = [0.025, 0.04]
+y = [0.0, 0.04]
+[[fluid]]
+material = "water"
+x = [0.015, 0.025]
+y = [0.0, 0.015]
+[[fluid]]
+material = "water"
+x = [0.015, 0.025]
+y = [0.025, 0.04]
+[[solid]]
+material = "rubber"
+x = [0.015, 0.025]
+y = [0.015, 0.025]
+velocity = [0.01, 0.004]
+[solid_numerics]
+formulation = "total-lagrangian"
+[time]
+t_end = 0.05
+[pressure]
+solver = "cg"
+"#;
+    let mut sim = load(src, "momentum_exchange");
+    let m0 = momentum(&sim.particles);
+    let solid_m0: f64 = (0..sim.particles.len())
+        .filter(|&i| sim.particles.is_solid(i))
+        .map(|i| sim.particles.mass[i] * sim.particles.u[i])
+        .sum();
+    sim.advance_to(0.05, |_| {}).unwrap();
+    let p = &sim.particles;
+    let m1 = momentum(p);
+    let solid_m1: f64 = (0..p.len()).filter(|&i| p.is_solid(i)).map(|i| p.mass[i] * p.u[i]).sum();
+    let scale = m0[0].hypot(m0[1]);
+    let drift = (m1[0] - m0[0]).hypot(m1[1] - m0[1]) / scale;
+    eprintln!(
+        "momentum: drift {drift:.2e} of the initial; the solid kept {:.1} % of its x-momentum",
+        100.0 * solid_m1 / solid_m0
+    );
+    assert!(drift < 1e-10, "total momentum drifted by {drift:e}");
+    assert!(solid_m1 < 0.9 * solid_m0, "the fluid did not take momentum from the solid");
+}

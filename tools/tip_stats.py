@@ -1,0 +1,70 @@
+#!/usr/bin/env python3
+"""Mean, amplitude and frequency of an oscillating tracer signal, against reference values.
+
+Usage:
+    python3 tools/tip_stats.py RUN/tracer_A.csv --column disp_y [--t-start 0.5]
+                               [--ref-mean=-63.607e-3 --ref-amp=65.160e-3 --ref-freq=1.0995]
+
+Reads a tracer CSV written by `sphfsi run` (columns t, x, y, disp_x, disp_y, ...).
+Over t >= t-start, the mean and amplitude are (max + min)/2 and (max - min)/2
+of the signal, the convention of the Turek-Hron benchmark tables; the
+frequency is from the mean spacing of successive maxima (and of minima), with
+each extremum located by a parabola through the three samples around it.
+Standard library only.
+"""
+import argparse
+import csv
+import sys
+
+
+def extrema(t, y, sign):
+    """Times and values of local maxima of sign*y, refined by a parabola."""
+    out = []
+    for i in range(1, len(y) - 1):
+        a, b, c = sign * y[i - 1], sign * y[i], sign * y[i + 1]
+        if b > a and b >= c:
+            den = a - 2 * b + c
+            s = 0.5 * (a - c) / den if den != 0 else 0.0
+            dt = t[i + 1] - t[i]
+            out.append((t[i] + s * dt, sign * (b - 0.25 * (a - c) * s)))
+    return out
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("csv")
+    ap.add_argument("--column", default="disp_y")
+    ap.add_argument("--t-start", type=float, default=0.0)
+    ap.add_argument("--ref-mean", type=float)
+    ap.add_argument("--ref-amp", type=float)
+    ap.add_argument("--ref-freq", type=float)
+    a = ap.parse_args()
+    try:
+        rows = list(csv.DictReader(open(a.csv)))
+    except OSError as e:
+        sys.exit(f"{a.csv}: {e}")
+    if not rows or a.column not in rows[0]:
+        sys.exit(f"{a.csv}: no column `{a.column}` (has: {', '.join(rows[0].keys()) if rows else 'nothing'})")
+    t = [float(r["t"]) for r in rows if float(r["t"]) >= a.t_start]
+    y = [float(r[a.column]) for r in rows if float(r["t"]) >= a.t_start]
+    if len(t) < 5:
+        sys.exit(f"{a.csv}: fewer than 5 samples after t = {a.t_start}")
+    hi, lo = extrema(t, y, 1.0), extrema(t, y, -1.0)
+    ymax = max(v for _, v in hi) if hi else max(y)
+    ymin = min(v for _, v in lo) if lo else min(y)
+    mean, amp = 0.5 * (ymax + ymin), 0.5 * (ymax - ymin)
+    periods = []
+    for ex in (hi, lo):
+        if len(ex) >= 2:
+            periods.append((ex[-1][0] - ex[0][0]) / (len(ex) - 1))
+    freq = 1.0 / (sum(periods) / len(periods)) if periods else float("nan")
+    print(f"{a.csv}: {a.column} over t >= {a.t_start} s ({len(hi)} maxima, {len(lo)} minima)")
+    for name, val, ref in (("mean", mean, a.ref_mean), ("amplitude", amp, a.ref_amp), ("frequency", freq, a.ref_freq)):
+        line = f"  {name:9s} {val: .6e}"
+        if ref is not None:
+            line += f"   reference {ref: .6e}   error {100.0 * (val / ref - 1.0):+.2f} %"
+        print(line)
+
+
+if __name__ == "__main__":
+    main()
