@@ -233,9 +233,10 @@ impl Stepper {
                 let quadratic = num.tl_gradient == TlGradient::Quadratic;
                 gather(&r.nl, &mut s.defgrad, |a, row| {
                     if quadratic {
-                        total_lagrangian::deformation_gradient_quadratic(&c0, &domain, qw, a, row)
+                        total_lagrangian::deformation_gradient(&c0, &domain, |k| [qw[k][0], qw[k][1]], a, row)
                     } else {
-                        total_lagrangian::deformation_gradient(&c0, &domain, &bmat[a], a, row)
+                        let g = |k| total_lagrangian::kernel_corrected_weight(&c0, &bmat[a], k);
+                        total_lagrangian::deformation_gradient(&c0, &domain, g, a, row)
                     }
                 });
                 for i in 0..n {

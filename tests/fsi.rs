@@ -11,25 +11,33 @@ fn load(src: &str, name: &str) -> Simulation {
     Simulation::new(case, name, src).unwrap()
 }
 
-/// Start-up Poiseuille flow between clamped elastic walls
-/// (`cases/poiseuille_elastic_walls.toml`) against the Morris series, with the
-/// bound of the rigid-wall channel test, 1 % of the peak speed. `n` particles
-/// across; the walls keep 6 layers.
-fn elastic_walls(n: usize, taus: &[f64]) {
+/// `cases/poiseuille_elastic_walls.toml` at `n` particles across, the walls
+/// kept at 6 layers (3 clamped), with shear modulus `g` and K = 10 G.
+fn elastic_walls_case(n: usize, g: f64) -> String {
     let src =
         std::fs::read_to_string(Path::new(env!("CARGO_MANIFEST_DIR")).join("cases/poiseuille_elastic_walls.toml"))
             .unwrap();
     let dx = 1.0e-3 / n as f64;
     let (w, c) = (6.0 * dx, 3.0 * dx);
-    let src = src
-        .replace("dx = 2.5e-5", &format!("dx = {dx:e}"))
+    src.replace("dx = 2.5e-5", &format!("dx = {dx:e}"))
+        .replace("shear_modulus = 1.0e3", &format!("shear_modulus = {g:e}"))
+        .replace("bulk_modulus = 1.0e4", &format!("bulk_modulus = {:e}", 10.0 * g))
         .replace("y = [-1.5e-4, 0.0]", &format!("y = [{:e}, 0.0]", -w))
         .replace("clamp = [[0.0, 5.0e-4, -1.5e-4, -7.5e-5]]", &format!("clamp = [[0.0, 5.0e-4, {:e}, {:e}]]", -w, -c))
         .replace("y = [1.0e-3, 1.15e-3]", &format!("y = [1.0e-3, {:e}]", 1.0e-3 + w))
         .replace(
             "clamp = [[0.0, 5.0e-4, 1.075e-3, 1.15e-3]]",
             &format!("clamp = [[0.0, 5.0e-4, {:e}, {:e}]]", 1.0e-3 + c, 1.0e-3 + w),
-        );
+        )
+}
+
+/// Start-up Poiseuille flow between clamped elastic walls
+/// (`cases/poiseuille_elastic_walls.toml`) against the Morris series, with the
+/// bound of the rigid-wall channel test, 1 % of the peak speed. `n` particles
+/// across; the walls keep 6 layers.
+fn elastic_walls(n: usize, taus: &[f64]) {
+    let dx = 1.0e-3 / n as f64;
+    let src = elastic_walls_case(n, 1.0e3);
     let mut sim = load(&src, "poiseuille_elastic_walls");
     for &tau in taus {
         sim.advance_to(tau, |_| {}).unwrap();
@@ -60,22 +68,8 @@ fn elastic_walls(n: usize, taus: &[f64]) {
 #[test]
 fn fluid_shear_strains_soft_walls() {
     let (n, g) = (20usize, 0.75);
-    let src =
-        std::fs::read_to_string(Path::new(env!("CARGO_MANIFEST_DIR")).join("cases/poiseuille_elastic_walls.toml"))
-            .unwrap();
     let dx = 1.0e-3 / n as f64;
-    let (w, c) = (6.0 * dx, 3.0 * dx);
-    let src = src
-        .replace("dx = 2.5e-5", &format!("dx = {dx:e}"))
-        .replace("shear_modulus = 1.0e3", &format!("shear_modulus = {g:e}"))
-        .replace("bulk_modulus = 1.0e4", &format!("bulk_modulus = {:e}", 10.0 * g))
-        .replace("y = [-1.5e-4, 0.0]", &format!("y = [{:e}, 0.0]", -w))
-        .replace("clamp = [[0.0, 5.0e-4, -1.5e-4, -7.5e-5]]", &format!("clamp = [[0.0, 5.0e-4, {:e}, {:e}]]", -w, -c))
-        .replace("y = [1.0e-3, 1.15e-3]", &format!("y = [1.0e-3, {:e}]", 1.0e-3 + w))
-        .replace(
-            "clamp = [[0.0, 5.0e-4, 1.075e-3, 1.15e-3]]",
-            &format!("clamp = [[0.0, 5.0e-4, {:e}, {:e}]]", 1.0e-3 + c, 1.0e-3 + w),
-        );
+    let src = elastic_walls_case(n, g);
     let mut sim = load(&src, "soft_walls");
     sim.advance_to(1.0, |_| {}).unwrap();
     let p = &sim.particles;

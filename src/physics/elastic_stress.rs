@@ -26,18 +26,24 @@ pub fn same_body(c: &Ctx, a: usize, b: usize) -> bool {
 /// linear fields, at free surfaces too. Row-major [Lxx, Lxy, Lyx, Lyy];
 /// the identity for other particles, without correction, or when M is singular.
 pub fn correction_matrix(c: &Ctx, enabled: bool, a: usize, row: std::ops::Range<usize>) -> [f64; 4] {
+    if !enabled || !c.p.is_solid(a) {
+        return [1.0, 0.0, 0.0, 1.0];
+    }
+    correction_matrix_with(c, &c.p.rho, a, row)
+}
+
+/// L_a as above with the volumes V_b = m_b/ρ_b of the densities `rho` (the
+/// current ones, or ρ0 on the reference configuration).
+pub fn correction_matrix_with(c: &Ctx, rho: &[f64], a: usize, row: std::ops::Range<usize>) -> [f64; 4] {
     const IDENTITY: [f64; 4] = [1.0, 0.0, 0.0, 1.0];
     let p = c.p;
-    if !enabled || !p.is_solid(a) {
-        return IDENTITY;
-    }
     let (mut mxx, mut mxy, mut myx, mut myy) = (0.0, 0.0, 0.0, 0.0);
     for k in row {
         let b = c.nl.indices[k] as usize;
         if !same_body(c, a, b) {
             continue;
         }
-        let vol = p.mass[b] / p.rho[b];
+        let vol = p.mass[b] / rho[b];
         let (wx, wy) = (c.pairs.f[k] * c.pairs.dx[k], c.pairs.f[k] * c.pairs.dy[k]);
         let (rx, ry) = (-c.pairs.dx[k], -c.pairs.dy[k]);
         mxx += vol * rx * wx;

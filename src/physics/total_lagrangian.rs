@@ -24,39 +24,21 @@ use crate::neighbours::Domain;
 /// B_a of solid particle `a` on the reference pairs `c0` (row-major; the
 /// identity for other particles or a singular moment matrix).
 pub fn correction_matrix(c0: &Ctx, a: usize, row: std::ops::Range<usize>) -> [f64; 4] {
-    const IDENTITY: [f64; 4] = [1.0, 0.0, 0.0, 1.0];
-    let p = c0.p;
-    if !p.is_solid(a) {
-        return IDENTITY;
+    if !c0.p.is_solid(a) {
+        return [1.0, 0.0, 0.0, 1.0];
     }
-    let (mut mxx, mut mxy, mut myx, mut myy) = (0.0, 0.0, 0.0, 0.0);
-    for k in row {
-        let b = c0.nl.indices[k] as usize;
-        if !same_body(c0, a, b) {
-            continue;
-        }
-        let vol = p.mass[b] / p.rho0[b];
-        let (wx, wy) = (c0.pairs.f[k] * c0.pairs.dx[k], c0.pairs.f[k] * c0.pairs.dy[k]);
-        let (rx, ry) = (-c0.pairs.dx[k], -c0.pairs.dy[k]);
-        mxx += vol * rx * wx;
-        mxy += vol * rx * wy;
-        myx += vol * ry * wx;
-        myy += vol * ry * wy;
-    }
-    let det = mxx * myy - mxy * myx;
-    if det.abs() < 1e-3 {
-        return IDENTITY;
-    }
-    [myy / det, -mxy / det, -myx / det, mxx / det]
+    super::elastic_stress::correction_matrix_with(c0, &c0.p.rho0, a, row)
 }
 
-/// F_a (row-major, F_ij = ∂x_i/∂X_j) of solid particle `a` with its
-/// correction matrix `b`, on the reference pairs `c0`. The current separation
-/// is taken by the minimum image, so a body may cross a periodic boundary.
+/// F_a (row-major, F_ij = ∂x_i/∂X_j) of solid particle `a` on the reference
+/// pairs `c0`: I + Σ_b (d_b − d_a) ⊗ g_ab with the gradient weights
+/// `g(k)` of the pair entry k (`kernel_corrected_weight` or the quadratic
+/// ones). The current separation is taken by the minimum image, so a body may
+/// cross a periodic boundary.
 pub fn deformation_gradient(
     c0: &Ctx,
     domain: &Domain,
-    bmat: &[f64; 4],
+    g: impl Fn(usize) -> [f64; 2],
     a: usize,
     row: std::ops::Range<usize>,
 ) -> [f64; 4] {
@@ -70,17 +52,25 @@ pub fn deformation_gradient(
         if !same_body(c0, a, b) {
             continue;
         }
-        let vol = p.mass[b] / p.rho0[b];
-        let (gx, gy) = corrected(bmat, c0.pairs.f[k] * c0.pairs.dx[k], c0.pairs.f[k] * c0.pairs.dy[k]);
+        let w = g(k);
         // d_b − d_a = (x_b − x_a) − (X_b − X_a); the reference pair stores X_a − X_b.
         let ddx = domain.min_image(0, p.x[b] - p.x[a]) + c0.pairs.dx[k];
         let ddy = domain.min_image(1, p.y[b] - p.y[a]) + c0.pairs.dy[k];
-        f[0] += vol * ddx * gx;
-        f[1] += vol * ddx * gy;
-        f[2] += vol * ddy * gx;
-        f[3] += vol * ddy * gy;
+        f[0] += ddx * w[0];
+        f[1] += ddx * w[1];
+        f[2] += ddy * w[0];
+        f[3] += ddy * w[1];
     }
     f
+}
+
+/// The kernel-corrected gradient weight V_b B_a ∇_a W_ab of the pair entry `k` = (a, b).
+#[inline]
+pub fn kernel_corrected_weight(c0: &Ctx, bmat: &[f64; 4], k: usize) -> [f64; 2] {
+    let b = c0.nl.indices[k] as usize;
+    let vol = c0.p.mass[b] / c0.p.rho0[b];
+    let (gx, gy) = corrected(bmat, c0.pairs.f[k] * c0.pairs.dx[k], c0.pairs.f[k] * c0.pairs.dy[k]);
+    [vol * gx, vol * gy]
 }
 
 /// The stresses of St Venant–Kirchhoff for F (plane strain): the first
@@ -272,35 +262,6 @@ fn pair_weights(c0: &Ctx, rows: &[[f64; 10]], a: usize, b: usize, k: usize) -> (
         [vol * w * gx, vol * w * gy]
     };
     (apply(&rows[a], &qab, p.mass[b] / p.rho0[b]), apply(&rows[b], &qba, p.mass[a] / p.rho0[a]))
-}
-
-/// F_a with the quadratic weights (see above).
-pub fn deformation_gradient_quadratic(
-    c0: &Ctx,
-    domain: &Domain,
-    weights: &[[f64; 4]],
-    a: usize,
-    row: std::ops::Range<usize>,
-) -> [f64; 4] {
-    let p = c0.p;
-    let mut f = [1.0, 0.0, 0.0, 1.0];
-    if !p.is_solid(a) {
-        return f;
-    }
-    for k in row {
-        let b = c0.nl.indices[k] as usize;
-        if !same_body(c0, a, b) {
-            continue;
-        }
-        let g = weights[k];
-        let ddx = domain.min_image(0, p.x[b] - p.x[a]) + c0.pairs.dx[k];
-        let ddy = domain.min_image(1, p.y[b] - p.y[a]) + c0.pairs.dy[k];
-        f[0] += ddx * g[0];
-        f[1] += ddx * g[1];
-        f[2] += ddy * g[0];
-        f[3] += ddy * g[1];
-    }
-    f
 }
 
 /// The elastic acceleration with the quadratic weights:
