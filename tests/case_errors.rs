@@ -30,6 +30,7 @@ fn the_shipped_cases_are_valid() {
         "spinning_disc",
         "turek_hron_csm3",
         "poiseuille_elastic_walls",
+        "elastic_block_in_water",
     ] {
         let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join(format!("cases/{f}.toml"));
         Simulation::from_file(&path).unwrap_or_else(|e| panic!("{f}: {e}"));

@@ -35,6 +35,26 @@ fn one_and_two_threads_agree_bit_for_bit() {
     }
 }
 
+/// The same for elastic solids (total-Lagrangian with its reference list,
+/// the Jaumann model) and for the fluid–structure coupling.
+#[test]
+fn solids_and_coupling_agree_bit_for_bit_with_1_and_2_threads() {
+    let case = |f: &str| {
+        std::fs::read_to_string(std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("cases").join(f)).unwrap()
+    };
+    let plate = case("oscillating_plate.toml").replace("dx = 0.002", "dx = 0.004");
+    let disc = case("spinning_disc.toml").replace("dx = 0.002", "dx = 0.004");
+    for src in [plate, disc, case("elastic_block_in_water.toml")] {
+        let a = run_with_threads(1, &src, 40);
+        let b = run_with_threads(2, &src, 40);
+        for (k, (fa, fb)) in a.f64_fields().iter().zip(b.f64_fields()).enumerate() {
+            let same = fa.iter().zip(fb).all(|(x, y)| x.to_bits() == y.to_bits());
+            assert!(same, "field {} differs between 1 and 2 threads", sphfsi::particles::F64_FIELDS[k].name);
+        }
+        assert_eq!(a.u32_fields(), b.u32_fields());
+    }
+}
+
 #[test]
 fn mass_is_conserved_exactly() {
     let src = taylor_green_src();

@@ -125,48 +125,9 @@ fn momentum(p: &Particles) -> [f64; 2] {
 /// initial value to round-off while it passes from the solid to the fluid.
 #[test]
 fn fluid_solid_momentum_exchange_is_exact() {
-    let src = r#"
-[materials.water]
-density = 1000.0
-viscosity = 1.0e-3
-[materials.rubber]
-density = 1500.0
-shear_modulus = 2.0e3
-bulk_modulus = 2.0e4
-[particles]
-dx = 1.0e-3
-[domain]
-periodic_x = [0.0, 0.04]
-periodic_y = [0.0, 0.04]
-[[fluid]]
-material = "water"
-x = [0.0, 0.015]
-y = [0.0, 0.04]
-[[fluid]]
-material = "water"
-x = [0.025, 0.04]
-y = [0.0, 0.04]
-[[fluid]]
-material = "water"
-x = [0.015, 0.025]
-y = [0.0, 0.015]
-[[fluid]]
-material = "water"
-x = [0.015, 0.025]
-y = [0.025, 0.04]
-[[solid]]
-material = "rubber"
-x = [0.015, 0.025]
-y = [0.015, 0.025]
-velocity = [0.01, 0.004]
-[solid_numerics]
-formulation = "total-lagrangian"
-[time]
-t_end = 0.05
-[pressure]
-solver = "cg"
-"#;
-    let mut sim = load(src, "momentum_exchange");
+    let src = std::fs::read_to_string(Path::new(env!("CARGO_MANIFEST_DIR")).join("cases/elastic_block_in_water.toml"))
+        .unwrap();
+    let mut sim = load(&src, "elastic_block_in_water");
     let m0 = momentum(&sim.particles);
     let solid_m0: f64 = (0..sim.particles.len())
         .filter(|&i| sim.particles.is_solid(i))
