@@ -147,8 +147,9 @@ fn main() -> ExitCode {
         Command::Check { case } => match sphfsi::Simulation::from_file(&case) {
             Ok(sim) => {
                 let p = &sim.particles;
-                let nf = p.count(sphfsi::particles::Kind::Fluid);
-                println!("{}: valid; {} particles ({} fluid, {} wall)", case.display(), p.len(), nf, p.len() - nf);
+                use sphfsi::particles::Kind;
+                let (nf, nw, ns) = (p.count(Kind::Fluid), p.count(Kind::Wall), p.count(Kind::Solid));
+                println!("{}: valid; {} particles ({nf} fluid, {nw} wall, {ns} solid)", case.display(), p.len());
                 println!("time step limits: {}", sim.limits());
                 ExitCode::SUCCESS
             }
