@@ -15,6 +15,10 @@ pub enum Kind {
     Wall = 1,
     /// Elastic solid (hypo-elastic, Gray et al. 2001).
     Solid = 2,
+    /// Fluid in an inlet buffer: velocity prescribed (`boundary::open`).
+    Inlet = 3,
+    /// Fluid in an outlet buffer: pressure zero, velocity extrapolated.
+    Outlet = 4,
 }
 
 impl Kind {
@@ -22,6 +26,8 @@ impl Kind {
         match k {
             0 => Kind::Fluid,
             1 => Kind::Wall,
+            3 => Kind::Inlet,
+            4 => Kind::Outlet,
             _ => Kind::Solid,
         }
     }
@@ -157,6 +163,12 @@ impl Particles {
         self.kind[i] == Kind::Fluid as u32
     }
 
+    /// Fluid or a fluid buffer particle (inlet, outlet): what a fluid
+    /// particle's viscous and density terms treat as fluid.
+    pub fn is_liquid(&self, i: usize) -> bool {
+        matches!(self.kind[i], 0 | 3 | 4)
+    }
+
     pub fn is_solid(&self, i: usize) -> bool {
         self.kind[i] == Kind::Solid as u32
     }
@@ -180,6 +192,19 @@ impl Particles {
             tmp_u.clear();
             tmp_u.extend(perm.iter().map(|&k| f[k as usize]));
             std::mem::swap(f, &mut tmp_u);
+        }
+    }
+
+    /// Keeps the particles with `keep[i]`, in their order.
+    pub fn retain(&mut self, keep: &[bool]) {
+        assert_eq!(keep.len(), self.len(), "mask length");
+        for f in self.f64_fields_mut() {
+            let mut k = keep.iter();
+            f.retain(|_| *k.next().unwrap_or(&false));
+        }
+        for f in self.u32_fields_mut() {
+            let mut k = keep.iter();
+            f.retain(|_| *k.next().unwrap_or(&false));
         }
     }
 

@@ -192,6 +192,20 @@ fn drive(
         let id = probes::tracer_id(&sim.particles, spec.at).context("a tracer needs at least one particle")?;
         tracer_files.push((id, open(&out.join(format!("tracer_{}.csv", spec.name)), &probes::TRACER_HEADER)?));
     }
+    // Cross-sections and the control-volume mass of a channel (sections.csv).
+    let sections = sim.case.section.clone();
+    let mut section_file = if sections.is_empty() && sim.stepper.settings.open.is_empty() {
+        None
+    } else {
+        let mut header = vec!["t".to_string(), "control_volume_mass".to_string()];
+        for s in &sections {
+            header.push(format!("{}_flow_rate", s.name));
+            header.push(format!("{}_pressure", s.name));
+        }
+        let header: Vec<&str> = header.iter().map(|s| s.as_str()).collect();
+        Some(open(&out.join("sections.csv"), &header)?)
+    };
+    let band = 2.0 * sim.case.particles.dx;
     let vtk = sim.case.output.vtk;
     let mut series = PvdSeries::open(&out, "particles")?;
     if !fresh {
@@ -219,6 +233,14 @@ fn drive(
             for s in probes::sample(&sim.particles, &domain, pts) {
                 w.row(&[sim.t, s.x, s.y, s.u, s.v, s.p])?;
             }
+        }
+        if let Some(w) = section_file.as_mut() {
+            let mut row = vec![sim.t, sim.stepper.settings.open.control_volume_mass(&sim.particles)];
+            for s in &sections {
+                let (q, pr) = crate::boundary::open::section(&sim.particles, s.x, band);
+                row.extend([q, pr]);
+            }
+            w.row(&row)?;
         }
         for (id, w) in tracer_files.iter_mut() {
             if let Some(row) = probes::tracer_row(&sim.particles, &domain, *id, sim.t) {

@@ -108,11 +108,13 @@ impl Simulation {
                 formulation: case.solid_numerics.formulation,
                 tl_gradient: case.solid_numerics.tl_gradient,
             },
+            open: build::open_boundaries(&case),
         };
         let solver = make_solver(&case, case.pressure.solver)
             .map_err(|m| SetupError::Solver { file: file.to_string(), message: m })?;
         let t = case.time;
-        let speed_hint = t.max_speed.unwrap_or(0.0).max(max_speed(&particles));
+        let inflow = settings.open.inlet.as_ref().map_or(0.0, |b| b.profile.max_speed());
+        let speed_hint = t.max_speed.unwrap_or(0.0).max(max_speed(&particles)).max(inflow);
         let sim = Simulation {
             stepper: Stepper::new(settings, solver),
             particles,

@@ -6,6 +6,7 @@
 // The per-particle updates below touch several arrays at one index: index loops read best.
 #![allow(clippy::needless_range_loop)]
 
+use crate::boundary::open::OpenBoundaries;
 use crate::boundary::periodic;
 use crate::kernel;
 use crate::neighbours::{Domain, NeighbourError, NeighbourList, NeighbourSearch};
@@ -33,6 +34,8 @@ pub struct StepSettings {
     pub beta_max: f64,
     /// Artificial viscosity, artificial stress and damping of elastic solids.
     pub solid: SolidNumerics,
+    /// Inlet and outlet buffers (`boundary::open`); empty when the case has none.
+    pub open: OpenBoundaries,
 }
 
 /// Per-step scratch arrays (rebuilt each step; not state).
@@ -142,15 +145,28 @@ impl Stepper {
 
     /// Advances `p` from t to t + dt. `step` is the index of this step.
     pub fn advance(&mut self, p: &mut Particles, t: f64, dt: f64, step: u64) -> Result<StepReport, StepError> {
-        let n = p.len();
         let domain = self.settings.domain;
+        let se = self.settings.sort_every;
+        let sort_step = se > 0 && step % se == 0;
+
+        // 0. Open boundaries: kinds at the buffer edges; particles enter and
+        //    leave on re-sort steps (every step without sorting); buffer velocities at tⁿ.
+        let open = &self.settings.open;
+        if !open.is_empty() {
+            let _g = tracing::info_span!("open_boundaries").entered();
+            open.classify(p);
+            if (sort_step || se == 0) && open.update_particles(p, t) {
+                self.reference.valid = false;
+            }
+            open.impose(p, t);
+        }
+        let n = p.len();
 
         // 1. Neighbours on xⁿ (one search per step, DESIGN.md on eq. 27).
         {
             let _g = tracing::info_span!("neighbours").entered();
             periodic::wrap_positions(&domain, &mut p.x, &mut p.y);
-            let se = self.settings.sort_every;
-            if se > 0 && step % se == 0 {
+            if sort_step {
                 let perm = self
                     .search
                     .morton_permutation(&p.x, &p.y, &p.h, kernel::SUPPORT, &domain)
@@ -290,6 +306,7 @@ impl Stepper {
                 }
             }
             let g = self.settings.body_force.at(t);
+            let open = &self.settings.open;
             for i in 0..n {
                 if p.fixed[i] != 0 {
                     s.u_t[i] = 0.0;
@@ -297,6 +314,9 @@ impl Stepper {
                 } else if p.is_fluid(i) || p.is_solid(i) {
                     s.u_t[i] = p.u[i] + dt * (s.acc[i][0] + g[0]);
                     s.v_t[i] = p.v[i] + dt * (s.acc[i][1] + g[1]);
+                } else if p.kind[i] == Kind::Inlet as u32 {
+                    // The inlet's prescribed velocity at t^{n+1} (eq. 30 and its profile).
+                    [s.u_t[i], s.v_t[i]] = open.inlet_velocity(p, i, t + dt);
                 } else {
                     s.u_t[i] = p.u[i];
                     s.v_t[i] = p.v[i];
@@ -349,7 +369,7 @@ impl Stepper {
         let stats = if let Some(e) = eos {
             let _g = tracing::info_span!("pressure").entered();
             for i in 0..n {
-                p.p[i] = e.pressure(s.rho_t[i], p.rho0[i]);
+                p.p[i] = if p.kind[i] == Kind::Outlet as u32 { 0.0 } else { e.pressure(s.rho_t[i], p.rho0[i]) };
             }
             check_finite(step, t, "pressure", p, &[("pressure", &p.p)])?;
             SolveStats { iterations: 0, relative_residual: 0.0, converged: true }
@@ -373,10 +393,26 @@ impl Stepper {
                 poisson::coefficients(&c, coupled, &c.p.mass, rho_t, a, row, out);
             });
             for i in 0..n {
-                // Solids alone keep the pressure of their own stress (Dirichlet rows).
-                let dirichlet = p.is_solid(i) && !coupled;
+                // Solids alone keep the pressure of their own stress, and the
+                // outlet buffer is held at P = 0 (Dirichlet rows).
+                let outlet = p.kind[i] == Kind::Outlet as u32;
+                let dirichlet = (p.is_solid(i) && !coupled) || outlet;
                 s.rhs[i] = if dirichlet { 0.0 } else { poisson::rhs(s.rho_t[i], p.rho0[i], dt) };
                 s.dirichlet[i] = dirichlet;
+                if outlet {
+                    p.p[i] = 0.0;
+                }
+            }
+            if self.settings.open.inlet.is_some() {
+                // Inlet rows: the pressure gradient of the imposed acceleration (open.rs).
+                let open = &self.settings.open;
+                for a in 0..n {
+                    if p.kind[a] == Kind::Inlet as u32 {
+                        let g = open.inlet_pressure_gradient(p, a, t, dt);
+                        let row = nl.offsets[a] as usize..nl.offsets[a + 1] as usize;
+                        s.rhs[a] += row.map(|k| s.coeff[k] * g * self.pairs.dx[k]).sum::<f64>();
+                    }
+                }
             }
             let problem = PressureProblem {
                 op: PoissonOperator { offsets: &nl.offsets, indices: &nl.indices, coeff: &s.coeff },

@@ -31,6 +31,7 @@ fn the_shipped_cases_are_valid() {
         "turek_hron_csm3",
         "poiseuille_elastic_walls",
         "elastic_block_in_water",
+        "channel_steady_inflow",
     ] {
         let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join(format!("cases/{f}.toml"));
         Simulation::from_file(&path).unwrap_or_else(|e| panic!("{f}: {e}"));
@@ -145,4 +146,22 @@ fn disc_larger_than_its_block() {
     let e = error_of(&src);
     assert!(e.contains("`solid[0].circle`"), "{e}");
     assert!(e.contains("inside the block's x and y ranges"), "{e}");
+}
+
+const CHANNEL: &str = include_str!("../cases/channel_steady_inflow.toml");
+
+#[test]
+fn open_boundary_errors_name_the_key() {
+    // A buffer shorter than the kernel support.
+    let src = CHANNEL.replace("x = [-0.020, -0.013]", "x = [-0.015, -0.013]");
+    let e = error_of(&src);
+    let line = line_of(&src, "x = [-0.015, -0.013]");
+    assert!(e.contains(&format!("bad.toml:{line}: `inlet.x`")) && e.contains("kernel support"), "{e}");
+    // An outlet upstream of the inlet.
+    let src = CHANNEL.replace("x = [0.103, 0.110]", "x = [-0.030, -0.023]");
+    let e = error_of(&src);
+    assert!(e.contains("`outlet.x`") && e.contains("downstream"), "{e}");
+    // An unknown profile.
+    let e = error_of(&CHANNEL.replace(r#"profile = "plug""#, r#"profile = "blunt""#));
+    assert!(e.contains("profile") && e.contains("plug"), "{e}");
 }

@@ -8,6 +8,8 @@
 
 use super::expr::Expr;
 use super::model::*;
+use crate::boundary::inflow_profile::InflowProfile;
+use crate::boundary::open::{Inlet, OpenBoundaries, Outlet, Template};
 use crate::neighbours::Domain;
 use crate::particles::{Kind, Particles};
 use crate::physics::body_force::{BodyForce, Signal};
@@ -113,6 +115,35 @@ pub fn body_force(case: &CaseFile) -> BodyForce {
     BodyForce { x: signal(case.body_force.x), y: signal(case.body_force.y) }
 }
 
+/// The open boundaries of a validated case (none when it has no `[inlet]`/`[outlet]`).
+pub fn open_boundaries(case: &CaseFile) -> OpenBoundaries {
+    let dx = case.particles.dx;
+    let h = dx * case.particles.h_over_dx;
+    let mat_index = |name: &str| case.materials.keys().position(|k| k == name).unwrap_or(0) as u32;
+    let blocks = case.fluid.len() + case.wall.len() + case.solid.len();
+    let inlet = case.inlet.as_ref().map(|b| {
+        let m = &case.materials[&b.material];
+        let rows = ((b.y[1] - b.y[0]) / dx).round() as usize;
+        let nu = m.viscosity / m.density;
+        Inlet {
+            x: b.x,
+            y: b.y,
+            dx,
+            profile: InflowProfile::new(b.profile, signal(b.velocity), b.y[0], dx, rows, nu),
+            template: Template {
+                mass: m.density * dx * dx,
+                rho0: m.density,
+                h,
+                mu: m.viscosity,
+                material: mat_index(&b.material),
+                block: blocks as u32,
+            },
+        }
+    });
+    let outlet = case.outlet.as_ref().map(|b| Outlet { x: b.x, y: b.y, dx, strip: crate::kernel::SUPPORT * h });
+    OpenBoundaries { inlet, outlet }
+}
+
 /// The particles of a validated case, fluid first, then walls, in block order.
 pub fn particles(case: &CaseFile) -> Result<Particles, WallNormalError> {
     let dx = case.particles.dx;
@@ -151,13 +182,50 @@ pub fn particles(case: &CaseFile) -> Result<Particles, WallNormalError> {
     }
     let nf = case.fluid.len();
     let nw = case.wall.len();
+    let ns = case.solid.len();
+    // The buffers: lattices of fluid material, of kind Inlet and Outlet, with
+    // the inlet's velocity at t = 0.
+    let ob = open_boundaries(case);
+    for (k, (kind, x, y, mat)) in [
+        case.inlet.as_ref().map(|b| (Kind::Inlet, b.x, b.y, &b.material)),
+        case.outlet.as_ref().map(|b| (Kind::Outlet, b.x, b.y, &b.material)),
+    ]
+    .into_iter()
+    .enumerate()
+    .filter_map(|(k, b)| b.map(|b| (k, b)))
+    {
+        let m = &case.materials[mat];
+        for (x, y) in lattice(x, y, dx) {
+            let i = add(&mut p, x, y, m, kind, mat_index(mat), (nf + nw + ns + k) as u32);
+            if kind == Kind::Inlet {
+                p.u[i] = ob.inlet_velocity(&p, i, 0.0)[0];
+            }
+        }
+    }
+    // Faces of walls and solids that touch fluid or a buffer.
+    let mut liquid = case.fluid.clone();
+    for (x, y, material) in
+        [case.inlet.as_ref().map(|b| (b.x, b.y, &b.material)), case.outlet.as_ref().map(|b| (b.x, b.y, &b.material))]
+            .into_iter()
+            .flatten()
+    {
+        liquid.push(FluidBlock {
+            name: String::new(),
+            material: material.clone(),
+            x,
+            y,
+            velocity: Default::default(),
+            pressure: Value::Num(0.0),
+            perturb: 0.0,
+        });
+    }
     for (si, b) in case.solid.iter().enumerate() {
         let m = &case.materials[&b.material];
         let sdx = b.dx.unwrap_or(dx);
         let (eu, ev) = (value(&b.velocity[0]), value(&b.velocity[1]));
         // Fluid-facing faces: the reference normals and depths of the no-slip
         // condition on the deforming surface (none for a solid without fluid).
-        let faces = fluid_faces(&Rect { x: b.x, y: b.y }, &case.fluid, &dom, 1e-6 * sdx);
+        let faces = fluid_faces(&Rect { x: b.x, y: b.y }, &liquid, &dom, 1e-6 * sdx);
         let keep = |x: f64, y: f64| b.circle.is_none_or(|[xc, yc, r]| (x - xc).hypot(y - yc) <= r);
         for (x, y) in lattice(b.x, b.y, sdx).filter(|&(x, y)| keep(x, y)) {
             let i = add(&mut p, x, y, m, Kind::Solid, mat_index(&b.material), (nf + nw + si) as u32);
@@ -192,7 +260,7 @@ pub fn particles(case: &CaseFile) -> Result<Particles, WallNormalError> {
                 };
                 vec![(n, c)]
             }
-            None => fluid_faces(&Rect { x: w.x, y: w.y }, &case.fluid, &dom, 1e-6 * dx),
+            None => fluid_faces(&Rect { x: w.x, y: w.y }, &liquid, &dom, 1e-6 * dx),
         };
         if faces.is_empty() {
             return Err(WallNormalError { index: wi, name: w.name.clone() });

@@ -293,6 +293,83 @@ impl Validator<'_> {
             }
             rects.push((format!("solid[{i}] `{}`", b.name), loc, b.x, b.y));
         }
+        let need = kernel::SUPPORT * h;
+        let buffers = [
+            case.inlet.as_ref().map(|b| ("inlet", &b.material, b.x, b.y)),
+            case.outlet.as_ref().map(|b| ("outlet", &b.material, b.x, b.y)),
+        ];
+        for (table, material, x, y) in buffers.into_iter().flatten() {
+            let loc = top(table);
+            self.material(case, loc, material)?;
+            self.extent(loc, "x", x, dx)?;
+            self.extent(loc, "y", y, dx)?;
+            if x[1] - x[0] < need - 1e-9 * need {
+                return Err(self.err(
+                    loc,
+                    "x",
+                    format!(
+                        "buffer is {} m long; expected at least one kernel support 3h = {need} m, so that the \
+                         fluid next to it sees a full neighbourhood",
+                        x[1] - x[0]
+                    ),
+                ));
+            }
+            if case.domain.periodic_x.is_some() {
+                return Err(self.err(
+                    top("domain"),
+                    "periodic_x",
+                    format!("a channel with an [{table}] cannot be periodic in x"),
+                ));
+            }
+            if !case.fluid.is_empty() && material != &case.fluid[0].material {
+                return Err(self.err(
+                    loc,
+                    "material",
+                    format!("`{material}`: expected the fluid's material `{}`", case.fluid[0].material),
+                ));
+            }
+            rects.push((format!("[{table}]"), loc, x, y));
+        }
+        if let Some(b) = &case.inlet {
+            let ok = match b.velocity {
+                SignalSpec::Constant(a) => a.is_finite(),
+                SignalSpec::Pulsed(p) => p.a.is_finite() && p.b.is_finite() && p.period.is_finite() && p.period > 0.0,
+            };
+            if !ok {
+                return Err(self.err(
+                    top("inlet"),
+                    "velocity",
+                    "expected a mean velocity (m/s) or { a, b, period } with a period > 0 (s)",
+                ));
+            }
+            if b.profile == crate::boundary::inflow_profile::ProfileKind::Womersley
+                && case.materials.get(&b.material).is_some_and(|m| m.viscosity <= 0.0)
+            {
+                return Err(self.err(top("inlet"), "profile", "the Womersley profile needs a fluid viscosity > 0"));
+            }
+        }
+        if let (Some(i), Some(o)) = (&case.inlet, &case.outlet)
+            && o.x[0] < i.x[1] + need
+        {
+            return Err(self.err(
+                top("outlet"),
+                "x",
+                format!("starts at {} m; expected it downstream of the inlet's end {} m by at least 3h = {need} m (flow runs along +x)", o.x[0], i.x[1]),
+            ));
+        }
+        for (i, sec) in case.section.iter().enumerate() {
+            let loc = Loc { table: "section", index: Some(i) };
+            if !sec.x.is_finite() {
+                return Err(self.err(loc, "x", "expected a finite position (m)"));
+            }
+            if sec.name.is_empty() || !sec.name.chars().all(|c| c.is_ascii_alphanumeric() || c == '_' || c == '-') {
+                return Err(self.err(
+                    loc,
+                    "name",
+                    "expected a non-empty name of letters, digits, _ or - (it names CSV columns)",
+                ));
+            }
+        }
         let sn = &case.solid_numerics;
         for (k, v) in [("alpha", sn.alpha), ("beta", sn.beta), ("epsilon", sn.epsilon), ("damping", sn.damping)] {
             if !(v.is_finite() && v >= 0.0) {

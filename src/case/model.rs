@@ -21,6 +21,15 @@ pub struct CaseFile {
     pub walls: WallSettings,
     #[serde(default)]
     pub solid: Vec<SolidBlock>,
+    /// Inlet buffer (flow along +x): prescribed velocity U(t).
+    #[serde(default)]
+    pub inlet: Option<InletSpec>,
+    /// Outlet buffer: P = 0, velocity extrapolated.
+    #[serde(default)]
+    pub outlet: Option<OutletSpec>,
+    /// Cross-sections x = const whose volume rate and mean pressure go to sections.csv.
+    #[serde(default)]
+    pub section: Vec<SectionSpec>,
     #[serde(default)]
     pub solid_numerics: SolidNumericsSpec,
     #[serde(default)]
@@ -163,6 +172,44 @@ pub struct SolidBlock {
     /// Keep only the lattice points inside this circle [x_c, y_c, r] (m): a disc
     /// cut from the block's rectangle.
     pub circle: Option<[f64; 3]>,
+}
+
+/// An inlet buffer: a rectangle of fluid particles moving with the prescribed
+/// velocity; the flow enters the fluid at its downstream edge `x[1]`.
+#[derive(Clone, Debug, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct InletSpec {
+    /// The fluid material it feeds.
+    pub material: String,
+    /// Extent [x_min, x_max] (m); at least one kernel support long.
+    pub x: [f64; 2],
+    /// Extent [y_min, y_max] (m): the channel section.
+    pub y: [f64; 2],
+    /// The section-mean velocity U(t) (m/s): a number, or { a, b, period } for
+    /// U = a + b sin(2πt/period) (seed eq. 30).
+    pub velocity: SignalSpec,
+    /// "plug" (default), "parabolic" or "womersley".
+    #[serde(default)]
+    pub profile: crate::boundary::inflow_profile::ProfileKind,
+}
+
+/// An outlet buffer: fluid particles at P = 0; the flow leaves the fluid at `x[0]`.
+#[derive(Clone, Debug, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct OutletSpec {
+    pub material: String,
+    /// Extent [x_min, x_max] (m); at least one kernel support long.
+    pub x: [f64; 2],
+    pub y: [f64; 2],
+}
+
+/// A cross-section x = const for the volume rate Q = ∫u dy and the mean pressure.
+#[derive(Clone, Debug, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct SectionSpec {
+    pub name: String,
+    /// Position of the section (m).
+    pub x: f64,
 }
 
 /// Artificial viscosity and stress of the solids (Gray et al. 2001), and an

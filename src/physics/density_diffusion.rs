@@ -17,7 +17,7 @@ pub fn rate(c: &Ctx, rho: &[f64], delta: f64, c0: f64, a: usize, row: std::ops::
     let mut s = 0.0;
     for k in row {
         let b = c.nl.indices[k] as usize;
-        if p.is_fluid(b) {
+        if p.is_liquid(b) {
             s += p.mass[b] / rho[b] * (rho[b] - rho[a]) * c.pairs.f[k];
         }
     }

@@ -34,8 +34,8 @@ pub fn interacts(p: &Particles, a: usize, b: usize) -> bool {
     match (p.is_solid(a), p.is_solid(b)) {
         (false, false) => true,
         (true, true) => p.block[a] == p.block[b],
-        (true, false) => p.is_fluid(b),
-        (false, true) => p.is_fluid(a),
+        (true, false) => p.is_liquid(b),
+        (false, true) => p.is_liquid(a),
     }
 }
 

@@ -35,7 +35,7 @@ pub fn acceleration(
             }
             continue;
         }
-        let (ux, uy, mu_b) = if p.is_fluid(b) {
+        let (ux, uy, mu_b) = if p.is_liquid(b) {
             (p.u[a] - p.u[b], p.v[a] - p.v[b], p.mu[b])
         } else {
             debug_assert_eq!(p.kind_of(b), Kind::Wall);

@@ -1,0 +1,364 @@
+//! Open boundaries of a channel whose flow runs along +x: an inlet buffer that
+//! imposes the seed's U(t) (eq. 30) with a chosen profile, and an outlet
+//! buffer at zero pressure. DESIGN.md "Boundary conditions"; the buffer
+//! technique of Lastiwka, Basa & Quinlan (2009) and, for projection SPH,
+//! Kunz et al. (2016), reduced to what a channel needs:
+//!
+//! - inlet particles (`Kind::Inlet`) move on their lattice rows with the
+//!   prescribed velocity; they take part in continuity and the pressure
+//!   equation like a moving wall (their rows have no source, so the pressure
+//!   there is extrapolated from the fluid), and become fluid when they cross
+//!   the buffer's downstream edge x = x_in. A new particle enters a row at its
+//!   upstream end once that row has advanced one spacing.
+//! - outlet particles (`Kind::Outlet`) are Dirichlet rows P = 0 of the
+//!   pressure equation; their velocity is extrapolated with zero gradient
+//!   along x: each takes the mean velocity of the fluid in its row over the
+//!   last kernel support upstream of x_out. Fluid becomes outlet when it
+//!   crosses x_out; outlet particles are removed past the buffer's end and
+//!   their slots and ids are recycled for the inlet's new particles, so the
+//!   particle count stays bounded.
+//! - flow reversal (U < 0 for part of the seed's pulse, and near-wall
+//!   reversal while it decelerates): outlet particles moving back upstream of
+//!   x_out become fluid again; fluid pushed back into the inlet buffer stays
+//!   fluid (the buffer's rows are a lattice that must not be overlapped).
+//!
+//! Particles are added and removed only on Morton re-sort steps, where every
+//! index-keyed structure is rebuilt anyway; kinds change every step.
+
+// Per-particle updates touch several arrays at one index: index loops read best.
+#![allow(clippy::needless_range_loop)]
+
+use super::inflow_profile::InflowProfile;
+use crate::particles::{Kind, Particles};
+
+/// The constant fields of a particle a buffer creates.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Template {
+    pub mass: f64,
+    pub rho0: f64,
+    pub h: f64,
+    pub mu: f64,
+    pub material: u32,
+    pub block: u32,
+}
+
+#[derive(Clone, Debug, PartialEq)]
+pub struct Inlet {
+    /// Buffer extent (m); the flow enters the fluid at x[1].
+    pub x: [f64; 2],
+    pub y: [f64; 2],
+    pub dx: f64,
+    pub profile: InflowProfile,
+    pub template: Template,
+}
+
+#[derive(Clone, Debug, PartialEq)]
+pub struct Outlet {
+    /// Buffer extent (m); the flow leaves the fluid at x[0].
+    pub x: [f64; 2],
+    pub y: [f64; 2],
+    pub dx: f64,
+    /// Length of the fluid strip upstream of x[0] whose velocity is extrapolated (m).
+    pub strip: f64,
+}
+
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct OpenBoundaries {
+    pub inlet: Option<Inlet>,
+    pub outlet: Option<Outlet>,
+}
+
+fn in_band(y: f64, band: [f64; 2], dx: f64) -> bool {
+    y >= band[0] - dx && y <= band[1] + dx
+}
+
+impl OpenBoundaries {
+    pub fn is_empty(&self) -> bool {
+        self.inlet.is_none() && self.outlet.is_none()
+    }
+
+    /// Kind changes at the buffer edges (every step, before the neighbour search).
+    pub fn classify(&self, p: &mut Particles) {
+        let (fluid, inlet, outlet) = (Kind::Fluid as u32, Kind::Inlet as u32, Kind::Outlet as u32);
+        for i in 0..p.len() {
+            let k = p.kind[i];
+            if let Some(b) = &self.inlet {
+                // One way only: fluid pushed back into the buffer (near-wall
+                // reversal in the decelerating phase of the pulse) stays fluid.
+                // Turned into inlet particles, such particles sat off the
+                // buffer's lattice rows and overlapped them; the seed's pulse
+                // blew up within 0.4 s (measured).
+                if k == inlet && p.x[i] >= b.x[1] {
+                    p.kind[i] = fluid;
+                }
+            }
+            if let Some(b) = &self.outlet {
+                if k == fluid && p.x[i] >= b.x[0] && in_band(p.y[i], b.y, b.dx) {
+                    p.kind[i] = outlet;
+                } else if k == outlet && p.x[i] < b.x[0] {
+                    p.kind[i] = fluid;
+                }
+            }
+        }
+    }
+
+    /// The inlet velocity of particle `i` at time t (m/s).
+    pub fn inlet_velocity(&self, p: &Particles, i: usize, t: f64) -> [f64; 2] {
+        match &self.inlet {
+            Some(b) => [b.profile.velocity(b.profile.row(p.y[i]), t), 0.0],
+            None => [0.0, 0.0],
+        }
+    }
+
+    /// Sets the velocity of buffer particles at time t: the inlet profile, and
+    /// the outlet's zero-gradient extrapolation of the fluid upstream. Sums run
+    /// in index order (sequential): the result does not depend on threads.
+    pub fn impose(&self, p: &mut Particles, t: f64) {
+        if let Some(b) = &self.inlet {
+            for i in 0..p.len() {
+                if p.kind[i] == Kind::Inlet as u32 {
+                    [p.u[i], p.v[i]] = [b.profile.velocity(b.profile.row(p.y[i]), t), 0.0];
+                }
+            }
+        }
+        if let Some(b) = &self.outlet {
+            let rows = ((b.y[1] - b.y[0]) / b.dx).round().max(1.0) as usize;
+            let row = |y: f64| (((y - b.y[0]) / b.dx).floor().max(0.0) as usize).min(rows - 1);
+            let mut sum = vec![[0.0f64; 3]; rows];
+            for i in 0..p.len() {
+                if p.is_fluid(i) && p.x[i] < b.x[0] && p.x[i] >= b.x[0] - b.strip && in_band(p.y[i], b.y, 0.0) {
+                    let s = &mut sum[row(p.y[i])];
+                    s[0] += p.u[i];
+                    s[1] += p.v[i];
+                    s[2] += 1.0;
+                }
+            }
+            // Empty rows take the nearest filled row (lower first on a tie).
+            let filled: Vec<usize> = (0..rows).filter(|&j| sum[j][2] > 0.0).collect();
+            if filled.is_empty() {
+                return;
+            }
+            let vel: Vec<[f64; 2]> = (0..rows)
+                .map(|j| {
+                    let k = *filled.iter().min_by_key(|&&k| k.abs_diff(j)).unwrap_or(&j);
+                    [sum[k][0] / sum[k][2], sum[k][1] / sum[k][2]]
+                })
+                .collect();
+            for i in 0..p.len() {
+                if p.kind[i] == Kind::Outlet as u32 {
+                    [p.u[i], p.v[i]] = vel[row(p.y[i])];
+                }
+            }
+        }
+    }
+
+    /// ∂P/∂x that the imposed flow needs at inlet particle `a`, from the
+    /// momentum balance ∂P/∂x = −ρ0 ∂u_j/∂t of its row (the viscous part,
+    /// 3μU/R² for Poiseuille, is two orders smaller in the seed's case).
+    ///
+    /// Inlet rows of the pressure equation get the source Σ_b B_ab (φ_a − φ_b)
+    /// of the linear field φ = G x, G this gradient: the buffer's pressure is
+    /// then G x plus a part with no source, whose gradient vanishes at the
+    /// buffer's free upstream end, so ∂P/∂x → G there (a Neumann condition).
+    /// Without it the buffer holds ∂P/∂x = 0: at the accelerating phases of
+    /// the seed's pulse the fluid next to the inlet then lags it, and the
+    /// run blew up within 0.7 s (measured).
+    pub fn inlet_pressure_gradient(&self, p: &Particles, a: usize, t: f64, dt: f64) -> f64 {
+        let Some(b) = &self.inlet else { return 0.0 };
+        let j = b.profile.row(p.y[a]);
+        let accel = (b.profile.velocity(j, t + dt) - b.profile.velocity(j, t)) / dt;
+        -p.rho0[a] * accel
+    }
+
+    /// Removes outlet particles past the buffer's end and inlet particles that
+    /// left the buffer upstream (flow reversal), and fills each inlet row up to
+    /// its upstream end, recycling removed slots and ids first. Returns whether
+    /// the particle set changed (every index-keyed structure is then stale).
+    pub fn update_particles(&self, p: &mut Particles, t: f64) -> bool {
+        let (inlet_k, outlet_k) = (Kind::Inlet as u32, Kind::Outlet as u32);
+        let mut keep = vec![true; p.len()];
+        let mut free_ids = Vec::new();
+        for i in 0..p.len() {
+            let gone_out = self.outlet.as_ref().is_some_and(|b| p.kind[i] == outlet_k && p.x[i] >= b.x[1]);
+            let gone_in = self.inlet.as_ref().is_some_and(|b| p.kind[i] == inlet_k && p.x[i] < b.x[0]);
+            if gone_out || gone_in {
+                keep[i] = false;
+                free_ids.push(p.id[i]);
+            }
+        }
+        let mut spawn = Vec::new();
+        if let Some(b) = &self.inlet {
+            let rows = b.profile.rows();
+            let mut upstream = vec![f64::INFINITY; rows];
+            for i in 0..p.len() {
+                if keep[i] && p.kind[i] == inlet_k {
+                    let j = b.profile.row(p.y[i]);
+                    upstream[j] = upstream[j].min(p.x[i]);
+                }
+            }
+            let first = b.x[0] + 0.5 * b.dx;
+            for (j, &m) in upstream.iter().enumerate() {
+                let y = b.profile.y0 + (j as f64 + 0.5) * b.dx;
+                // An empty row restarts at the buffer's downstream end.
+                let mut x = if m.is_finite() { m - b.dx } else { b.x[1] - 0.5 * b.dx };
+                while x >= first - 1e-9 * b.dx {
+                    spawn.push((x, y, j));
+                    x -= b.dx;
+                }
+            }
+        }
+        if free_ids.is_empty() && spawn.is_empty() {
+            return false;
+        }
+        free_ids.sort_unstable();
+        p.retain(&keep);
+        let mut next_id = p.id.iter().copied().max().map_or(0, |m| m + 1);
+        let mut free = free_ids.into_iter();
+        if let Some(b) = &self.inlet {
+            for (x, y, j) in spawn {
+                let i = p.push_zeroed();
+                let tp = b.template;
+                p.id[i] = free.next().unwrap_or_else(|| {
+                    next_id += 1;
+                    next_id - 1
+                });
+                (p.x[i], p.y[i], p.x0[i], p.y0[i]) = (x, y, x, y);
+                p.u[i] = b.profile.velocity(j, t);
+                (p.rho[i], p.rho0[i], p.mass[i], p.h[i], p.mu[i]) = (tp.rho0, tp.rho0, tp.mass, tp.h, tp.mu);
+                (p.kind[i], p.material[i], p.block[i]) = (inlet_k, tp.material, tp.block);
+            }
+        }
+        true
+    }
+
+    /// Mass (kg/m) inside the fluid's control volume x_in ≤ x ≤ x_out: each
+    /// fluid or buffer particle counts with the fraction of its square cell
+    /// (side (m/ρ0)^½) inside, so a particle crossing an edge moves its mass
+    /// over continuously. Summed in id order.
+    pub fn control_volume_mass(&self, p: &Particles) -> f64 {
+        let lo = self.inlet.as_ref().map_or(f64::NEG_INFINITY, |b| b.x[1]);
+        let hi = self.outlet.as_ref().map_or(f64::INFINITY, |b| b.x[0]);
+        let mut parts: Vec<(u32, f64)> = (0..p.len())
+            .filter(|&i| p.is_liquid(i))
+            .map(|i| {
+                let s = (p.mass[i] / p.rho0[i]).sqrt();
+                let (a, b) = (p.x[i] - 0.5 * s, p.x[i] + 0.5 * s);
+                let inside = (b.min(hi) - a.max(lo)).clamp(0.0, s) / s;
+                (p.id[i], p.mass[i] * inside)
+            })
+            .collect();
+        parts.sort_unstable_by_key(|&(id, _)| id);
+        parts.iter().map(|&(_, m)| m).sum()
+    }
+}
+
+/// Volume rate (m²/s, per metre of depth) and mean pressure (Pa) of the fluid
+/// through the section x = xs, by a tent filter φ(s) = max(0, 1 − |s|/w)/w
+/// along x: Q = Σ_b V_b u_b φ(x_b − xs), P = Σ_b V_b P_b φ / Σ_b V_b φ over
+/// the liquid particles, V_b = m_b/ρ0_b. On a lattice of spacing w/k (k whole)
+/// the tent sums to one over any offset, so a plug gives Q exactly.
+/// Summed in id order.
+pub fn section(p: &Particles, xs: f64, w: f64) -> (f64, f64) {
+    let mut parts: Vec<(u32, f64, usize)> = (0..p.len())
+        .filter(|&i| p.is_liquid(i) && (p.x[i] - xs).abs() < w)
+        .map(|i| (p.id[i], p.mass[i] / p.rho0[i] * (1.0 - (p.x[i] - xs).abs() / w) / w, i))
+        .collect();
+    parts.sort_unstable_by_key(|&(id, _, _)| id);
+    let (mut q, mut pv, mut v) = (0.0, 0.0, 0.0);
+    for &(_, vol, i) in &parts {
+        q += vol * p.u[i];
+        pv += vol * p.p[i];
+        v += vol;
+    }
+    (q, if v > 0.0 { pv / v } else { 0.0 })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::boundary::inflow_profile::ProfileKind;
+    use crate::physics::body_force::Signal;
+
+    fn channel(u: f64) -> (OpenBoundaries, Particles) {
+        let dx = 1.0;
+        let tp = Template { mass: 1.0, rho0: 1.0, h: 1.0, mu: 0.0, material: 0, block: 0 };
+        let profile = InflowProfile::new(ProfileKind::Plug, Signal::constant(u), 0.0, dx, 2, 1.0);
+        let ob = OpenBoundaries {
+            inlet: Some(Inlet { x: [-3.0, 0.0], y: [0.0, 2.0], dx, profile, template: tp }),
+            outlet: Some(Outlet { x: [10.0, 13.0], y: [0.0, 2.0], dx, strip: 3.0 }),
+        };
+        let mut p = Particles::default();
+        for j in 0..2 {
+            for i in 0..16 {
+                let k = p.push_zeroed();
+                let x = -3.0 + (i as f64 + 0.5) * dx;
+                (p.x[k], p.y[k], p.mass[k], p.rho0[k], p.id[k]) = (x, 0.5 + j as f64, 1.0, 1.0, k as u32);
+                p.kind[k] = if x < 0.0 {
+                    Kind::Inlet as u32
+                } else if x >= 10.0 {
+                    Kind::Outlet as u32
+                } else {
+                    Kind::Fluid as u32
+                };
+            }
+        }
+        (ob, p)
+    }
+
+    #[test]
+    fn a_plug_through_the_buffers_keeps_the_count_and_the_lattice() {
+        let (ob, mut p) = channel(1.0);
+        let n = p.len();
+        let m0 = ob.control_volume_mass(&p);
+        assert!((m0 - 20.0).abs() < 1e-12, "{m0}");
+        // March the whole lattice at u = 1 in steps of 0.25 dx.
+        for step in 0..40 {
+            ob.impose(&mut p, 0.0);
+            for i in 0..p.len() {
+                p.u[i] = 1.0;
+                p.x[i] += 0.25;
+            }
+            ob.classify(&mut p);
+            ob.update_particles(&mut p, 0.0);
+            // A column leaves the outlet before the next enters the inlet.
+            assert!(p.len() <= n && p.len() + 2 >= n, "step {step}: {} of {n}", p.len());
+            let m = ob.control_volume_mass(&p);
+            assert!((m - 20.0).abs() < 1e-12, "step {step}: {m}");
+        }
+        // After a whole number of spacings the count is back; ids stay unique
+        // and the lattice stays regular.
+        assert_eq!(p.len(), n);
+        let mut ids = p.id.clone();
+        ids.sort_unstable();
+        ids.dedup();
+        assert_eq!(ids.len(), n);
+        let mut xs: Vec<f64> = (0..p.len()).filter(|&i| p.y[i] < 1.0).map(|i| p.x[i]).collect();
+        xs.sort_by(f64::total_cmp);
+        for w in xs.windows(2) {
+            assert!((w[1] - w[0] - 1.0).abs() < 1e-12, "{xs:?}");
+        }
+        // The band flux of a unit plug over a 2-high section is 2.
+        let (q, _) = section(&p, 5.3, 2.0);
+        assert!((q - 2.0).abs() < 1e-12, "{q}");
+    }
+
+    #[test]
+    fn the_outlet_copies_the_upstream_rows() {
+        let (ob, mut p) = channel(1.0);
+        for i in 0..p.len() {
+            if p.is_fluid(i) {
+                p.u[i] = if p.y[i] < 1.0 { 0.3 } else { 0.7 };
+            }
+        }
+        ob.impose(&mut p, 0.0);
+        for i in 0..p.len() {
+            if p.kind[i] == Kind::Outlet as u32 {
+                let want = if p.y[i] < 1.0 { 0.3 } else { 0.7 };
+                assert!((p.u[i] - want).abs() < 1e-15, "{} vs {want}", p.u[i]);
+            }
+            if p.kind[i] == Kind::Inlet as u32 {
+                assert_eq!(p.u[i], 1.0);
+            }
+        }
+    }
+}
