@@ -22,7 +22,7 @@ import sys
 from importlib.util import find_spec
 import xml.etree.ElementTree as ET
 
-KINDS = {"fluid": [0], "wall": [1], "solid": [2], "all": [0, 1, 2]}
+KINDS = {"fluid": [0, 3, 4], "wall": [1], "solid": [2], "all": [0, 1, 2, 3, 4]}  # 3, 4: inlet, outlet buffers
 np = None  # numpy, imported once the dependencies are there
 
 
