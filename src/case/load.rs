@@ -331,11 +331,7 @@ impl Validator<'_> {
             rects.push((format!("[{table}]"), loc, x, y));
         }
         if let Some(b) = &case.inlet {
-            let ok = match b.velocity {
-                SignalSpec::Constant(a) => a.is_finite(),
-                SignalSpec::Pulsed(p) => p.a.is_finite() && p.b.is_finite() && p.period.is_finite() && p.period > 0.0,
-            };
-            if !ok {
+            if !signal_ok(b.velocity) {
                 return Err(self.err(
                     top("inlet"),
                     "velocity",
@@ -399,11 +395,7 @@ impl Validator<'_> {
             }
         }
         for (key, s) in [("x", case.body_force.x), ("y", case.body_force.y)] {
-            let ok = match s {
-                SignalSpec::Constant(a) => a.is_finite(),
-                SignalSpec::Pulsed(p) => p.a.is_finite() && p.b.is_finite() && p.period.is_finite() && p.period > 0.0,
-            };
-            if !ok {
+            if !signal_ok(s) {
                 return Err(self.err(top("body_force"), key, "expected finite numbers and a period > 0 (s)"));
             }
         }
@@ -495,6 +487,14 @@ impl Validator<'_> {
             }
         }
         Ok(())
+    }
+}
+
+/// A signal a + b sin(2πt/T) with finite numbers and T > 0.
+fn signal_ok(s: SignalSpec) -> bool {
+    match s {
+        SignalSpec::Constant(a) => a.is_finite(),
+        SignalSpec::Pulsed(p) => p.a.is_finite() && p.b.is_finite() && p.period.is_finite() && p.period > 0.0,
     }
 }
 
