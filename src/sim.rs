@@ -109,6 +109,7 @@ impl Simulation {
                 tl_gradient: case.solid_numerics.tl_gradient,
             },
             open: build::open_boundaries(&case),
+            density_relaxation: case.pressure.density_relaxation,
         };
         let solver = make_solver(&case, case.pressure.solver)
             .map_err(|m| SetupError::Solver { file: file.to_string(), message: m })?;

@@ -15,8 +15,8 @@ use crate::particles::{Kind, Particles};
 use crate::physics::body_force::BodyForce;
 use crate::physics::solid_momentum::{self, Formulation, SolidNumerics, TlGradient};
 use crate::physics::{
-    Ctx, continuity, density_diffusion, elastic_stress, fsi, poisson, pressure_gradient, shifting, total_lagrangian,
-    viscous,
+    Ctx, continuity, density_diffusion, density_relaxation, elastic_stress, fsi, poisson, pressure_gradient, shifting,
+    total_lagrangian, viscous,
 };
 use rayon::prelude::*;
 use sphfsi_solvers::{PoissonOperator, PressureProblem, PressureSolver, SolveError, SolveStats};
@@ -36,6 +36,8 @@ pub struct StepSettings {
     pub solid: SolidNumerics,
     /// Inlet and outlet buffers (`boundary::open`); empty when the case has none.
     pub open: OpenBoundaries,
+    /// α of the projection's density relaxation (`physics::density_relaxation`).
+    pub density_relaxation: f64,
 }
 
 /// Per-step scratch arrays (rebuilt each step; not state).
@@ -68,6 +70,10 @@ pub struct Scratch {
     /// Quadratic total-Lagrangian gradient: R_a per particle, [g_ab, g_ba] per reference pair.
     qrows: Vec<[f64; 10]>,
     qweights: Vec<[f64; 4]>,
+    /// Volume fractions θ (density relaxation).
+    theta: Vec<f64>,
+    /// A fluid-shaped inlet's row shape at tⁿ (`OpenBoundaries::inlet_shape`).
+    inlet_shape: Vec<f64>,
 }
 
 /// The reference-configuration neighbours of total-Lagrangian solids, on
@@ -158,7 +164,8 @@ impl Stepper {
             if (sort_step || se == 0) && open.update_particles(p, t) {
                 self.reference.valid = false;
             }
-            open.impose(p, t);
+            self.s.inlet_shape = open.inlet_shape(p);
+            open.impose(p, t, &self.s.inlet_shape);
         }
         let n = p.len();
 
@@ -316,7 +323,7 @@ impl Stepper {
                     s.v_t[i] = p.v[i] + dt * (s.acc[i][1] + g[1]);
                 } else if p.kind[i] == Kind::Inlet as u32 {
                     // The inlet's prescribed velocity at t^{n+1} (eq. 30 and its profile).
-                    [s.u_t[i], s.v_t[i]] = open.inlet_velocity(p, i, t + dt);
+                    [s.u_t[i], s.v_t[i]] = open.inlet_velocity(p, i, t + dt, &s.inlet_shape);
                 } else {
                     s.u_t[i] = p.u[i];
                     s.v_t[i] = p.v[i];
@@ -340,6 +347,21 @@ impl Stepper {
                 s.rho_base[i] = if carried { p.rho[i] } else { p.rho0[i] };
             }
             let c = Ctx { p, nl: &self.nl, pairs: &self.pairs };
+            let alpha = self.settings.density_relaxation;
+            if eos.is_none()
+                && alpha > 0.0
+                && let Some(f) = (0..n).find(|&i| p.is_fluid(i))
+            {
+                // Fluid particles only: buffers and walls have truncated or prescribed neighbourhoods.
+                s.theta.resize(n, 0.0);
+                gather(&self.nl, &mut s.theta, |a, row| density_relaxation::volume_fraction(&c, a, row));
+                let theta0 = density_relaxation::lattice_volume_fraction((p.mass[f] / p.rho0[f]).sqrt(), p.h[f]);
+                for i in 0..n {
+                    if p.is_fluid(i) {
+                        s.rho_base[i] = density_relaxation::base_density(p.rho0[i], alpha, s.theta[i], theta0);
+                    }
+                }
+            }
             let (u_t, v_t) = (&s.u_t, &s.v_t);
             let base = &s.rho_base;
             gather(&self.nl, &mut s.drho, |a, row| continuity::density_rate(&c, base, u_t, v_t, a, row));
@@ -408,9 +430,10 @@ impl Stepper {
                 let open = &self.settings.open;
                 for a in 0..n {
                     if p.kind[a] == Kind::Inlet as u32 {
-                        let g = open.inlet_pressure_gradient(p, a, t, dt);
+                        let g = open.inlet_pressure_gradient(p, a, t, dt, &s.inlet_shape);
                         let row = nl.offsets[a] as usize..nl.offsets[a + 1] as usize;
-                        s.rhs[a] += row.map(|k| s.coeff[k] * g * self.pairs.dx[k]).sum::<f64>();
+                        let src = row.map(|k| s.coeff[k] * g * self.pairs.dx[k]).sum::<f64>();
+                        s.rhs[a] = if open.inlet_rows_extend() { src } else { s.rhs[a] + src };
                     }
                 }
             }

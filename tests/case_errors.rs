@@ -164,4 +164,25 @@ fn open_boundary_errors_name_the_key() {
     // An unknown profile.
     let e = error_of(&CHANNEL.replace(r#"profile = "plug""#, r#"profile = "blunt""#));
     assert!(e.contains("profile") && e.contains("plug"), "{e}");
+    // An unknown inlet shape.
+    let e = error_of(&CHANNEL.replace(r#"profile = "plug""#, "profile = \"plug\"\nshape = \"free\""));
+    assert!(e.contains("shape") && e.contains("fluid"), "{e}");
+    // A fluid that copies an inlet profile, without an inlet.
+    let mut src = String::new();
+    let mut skip = false;
+    for line in CHANNEL.lines() {
+        if line.starts_with('[') {
+            skip = line == "[inlet]";
+        }
+        if !skip {
+            src.push_str(line);
+            src.push('\n');
+        }
+    }
+    let src = src.replace("velocity = [0.006, 0.0]", "inlet_profile = true");
+    let e = error_of(&src);
+    assert!(e.contains("inlet_profile") && e.contains("[inlet]"), "{e}");
+    // A density relaxation outside [0, 1].
+    let e = error_of(&CHANNEL.replace(r#"solver = "cg""#, "solver = \"cg\"\ndensity_relaxation = 2.0"));
+    assert!(e.contains("`pressure.density_relaxation`") && e.contains("≤ 1"), "{e}");
 }

@@ -52,3 +52,82 @@ fn steady_inflow_passes_through_the_channel_and_out() {
     eprintln!("control-volume mass drift {:+.3e}", m / m0 - 1.0);
     assert!((m / m0 - 1.0).abs() < 1e-3, "mass drift {:+.3e}", m / m0 - 1.0);
 }
+
+/// The rigid variant of the seed's pulsatile case (`cases/pulsatile_channel_rigid.toml`).
+fn pulsatile() -> Simulation {
+    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("cases/pulsatile_channel_rigid.toml");
+    let src = std::fs::read_to_string(&path).unwrap();
+    let c = sphfsi::case::parse(&src, "pulsatile_channel_rigid.toml").unwrap();
+    Simulation::new(c, "pulsatile_channel_rigid.toml", &src).unwrap()
+}
+
+/// Advances to `t` through the output times k·every, as `sphfsi run` does
+/// (each output time caps a step, and this case relies on that cap: dt ≤ 0.005 s).
+fn advance_by_outputs(sim: &mut Simulation, t: f64) {
+    let every = sim.case.output.every.unwrap_or(t);
+    let mut k = (sim.t / every + 1e-9).floor() as u64 + 1;
+    while sim.t < t - 1e-9 * every {
+        let target = (k as f64 * every).min(t);
+        sim.advance_to(target, |_| {}).unwrap();
+        k += 1;
+    }
+}
+
+/// Mean u of the fluid per lattice row (1 mm) within half a spacing of x = xs.
+fn row_profile(sim: &Simulation, xs: f64) -> Vec<f64> {
+    let p = &sim.particles;
+    let dx = sim.case.particles.dx;
+    let mut sum = vec![[0.0f64; 2]; 30];
+    for i in 0..p.len() {
+        if p.is_fluid(i) && (p.x[i] - xs).abs() < 0.5 * dx && p.y[i].abs() < 0.015 {
+            let j = (((p.y[i] + 0.015) / dx).floor() as usize).min(29);
+            sum[j][0] += p.u[i];
+            sum[j][1] += 1.0;
+        }
+    }
+    sum.iter().map(|s| if s[1] > 0.0 { s[0] / s[1] } else { f64::NAN }).collect()
+}
+
+#[test]
+fn pulsatile_inflow_passes_the_decelerating_phase() {
+    // The seed's U(t) = 0.006 + 0.007 sin(2πt) through rigid walls. Until
+    // session 4 every variant blew up at 0.4-0.5 s; at h = 1.2 dx it runs to
+    // 2.57 s (a CLI run, session-4 note of issue 6), though it does not
+    // conserve mass well enough.
+    let mut sim = pulsatile();
+    let u_mean = |t: f64| 0.006 + 0.007 * (2.0 * std::f64::consts::PI * t).sin();
+    // At the peak of the pulse (t = 0.25 s): the mid-channel profile is
+    // symmetric about the axis (the issue: within 1 % of the peak) and the
+    // volume rate is 2R0 U(t) (the issue: within 1 %).
+    advance_by_outputs(&mut sim, 0.25);
+    let prof = row_profile(&sim, 0.045);
+    let peak = prof.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+    let asym = (0..15).map(|j| (prof[j] - prof[29 - j]).abs()).fold(0.0f64, f64::max) / peak;
+    eprintln!("t = 0.25: peak u {peak:.5} m/s, asymmetry {asym:.2e} of the peak");
+    assert!(asym < 0.01, "asymmetry {asym:.3e} of the peak; profile {prof:?}");
+    let dx = sim.case.particles.dx;
+    let errs: Vec<f64> = [-0.010, 0.045, 0.1]
+        .iter()
+        .map(|&xs| section(&sim.particles, xs, 2.0 * dx).0 / (0.03 * u_mean(sim.t)) - 1.0)
+        .collect();
+    eprintln!("t = 0.25: Q / 2R0U - 1 at x = -0.010, 0.045, 0.100: {errs:+.4?}");
+    for e in errs {
+        // Measured −0.45 %, −0.60 %, −0.48 %; the issue's bound is 1 %.
+        assert!(e.abs() < 0.01, "{e:+.4}");
+    }
+    // Through the decelerating phase, where it used to blow up.
+    let m0 = sim.stepper.settings.open.control_volume_mass(&sim.particles);
+    advance_by_outputs(&mut sim, 0.5);
+    let p = &sim.particles;
+    for i in 0..p.len() {
+        if p.is_liquid(i) {
+            assert!(p.y[i].abs() < 0.015, "particle id {} at y = {}", p.id[i], p.y[i]);
+        }
+    }
+    let err = (0..p.len()).filter(|&i| p.is_fluid(i)).map(|i| (p.rho[i] / p.rho0[i] - 1.0).abs()).fold(0.0, f64::max);
+    let m = sim.stepper.settings.open.control_volume_mass(p);
+    eprintln!("t = 0.5: max |ρ/ρ0 − 1| = {err:.2e}, control-volume mass {:+.2e} since 0.25 s", m / m0 - 1.0);
+    // Measured 1.13 % (the CLI run peaks at 2.1 % in pulse 1, 6.2 % in pulse 2):
+    // a regression bound, there is no issue bound on it.
+    assert!(err < 0.02, "density error {err:.3e}");
+}

@@ -50,6 +50,15 @@ pub struct Inlet {
     pub dx: f64,
     pub profile: InflowProfile,
     pub template: Template,
+    /// Fluid-shaped inlet: the rows take the fluid's shape just downstream
+    /// (see `inlet_shape`); otherwise the profile's shape at all times.
+    pub follow_fluid: bool,
+    /// Length of the fluid strip downstream of x[1] whose shape is copied (m).
+    pub strip: f64,
+    /// Pressure rows of the inlet: only the linear field of the imposed
+    /// acceleration (a Neumann condition), without the compression that
+    /// continuity finds at the inlet particles (`inlet_rows_extend`).
+    pub extension_rows: bool,
 }
 
 #[derive(Clone, Debug, PartialEq)]
@@ -102,10 +111,68 @@ impl OpenBoundaries {
         }
     }
 
-    /// The inlet velocity of particle `i` at time t (m/s).
-    pub fn inlet_velocity(&self, p: &Particles, i: usize, t: f64) -> [f64; 2] {
+    /// The shape of a fluid-shaped inlet at tⁿ: per row j, d_j = ū_j − ⟨ū⟩,
+    /// where ū_j is the mean fluid velocity of row j over one kernel support
+    /// downstream of x_in and ⟨ū⟩ the mean over the rows. The rows then move
+    /// with u_j(t) = U(t) + d_j: the section mean is U(t) exactly (eq. 30, the
+    /// rows have equal width) and the shape is the fluid's own, so the wall's
+    /// boundary layer meets no imposed profile at the inlet's corners (a
+    /// zero-gradient condition on the shape; the prescribed Womersley
+    /// profile differs from the discrete near-wall solution at 1 mm and drove
+    /// a corner vortex that broke the seed's pulse at 0.45 s, measured).
+    /// Empty for a profile inlet. Summed in index order.
+    pub fn inlet_shape(&self, p: &Particles) -> Vec<f64> {
+        let Some(b) = self.inlet.as_ref().filter(|b| b.follow_fluid) else { return Vec::new() };
+        let rows = b.profile.rows();
+        let mut sum = vec![[0.0f64; 2]; rows];
+        for i in 0..p.len() {
+            if p.is_fluid(i) && p.x[i] >= b.x[1] && p.x[i] < b.x[1] + b.strip && in_band(p.y[i], b.y, 0.0) {
+                let s = &mut sum[b.profile.row(p.y[i])];
+                s[0] += p.u[i];
+                s[1] += 1.0;
+            }
+        }
+        let filled: Vec<usize> = (0..rows).filter(|&j| sum[j][1] > 0.0).collect();
+        if filled.is_empty() {
+            return vec![0.0; rows];
+        }
+        // Empty rows take the nearest filled row (lower first on a tie).
+        let mut d: Vec<f64> = (0..rows)
+            .map(|j| {
+                let k = *filled.iter().min_by_key(|&&k| k.abs_diff(j)).unwrap_or(&j);
+                sum[k][0] / sum[k][1]
+            })
+            .collect();
+        let mean = d.iter().sum::<f64>() / rows as f64;
+        d.iter_mut().for_each(|v| *v -= mean);
+        d
+    }
+
+    /// Whether the inlet's pressure rows hold only the source of the imposed
+    /// gradient. Inlet particles cannot respond to their own compression
+    /// (their velocity is prescribed), so in these rows it only feeds the
+    /// pressure level of the whole channel. Measured on the seed's pulse at
+    /// h = 1.2 dx: with the compression source the run blew up at 1.66 s, in
+    /// the second flow reversal, by a step-to-step oscillation of that level;
+    /// without it, it runs (session-4 note of issue 6). Its cost: the fluid
+    /// next to the inlet compresses more, so the volume rate falls short by
+    /// more (steady plug: −3.4 % against −1.4 % at 0.3 s).
+    pub fn inlet_rows_extend(&self) -> bool {
+        self.inlet.as_ref().is_some_and(|b| b.extension_rows)
+    }
+
+    /// The velocity of inlet row j at time t (m/s); `shape` from `inlet_shape`.
+    fn row_velocity(b: &Inlet, j: usize, t: f64, shape: &[f64]) -> f64 {
+        match shape.get(j) {
+            Some(d) => b.profile.mean.at(t) + d,
+            None => b.profile.velocity(j, t),
+        }
+    }
+
+    /// The inlet velocity of particle `i` at time t (m/s); `shape` from `inlet_shape`.
+    pub fn inlet_velocity(&self, p: &Particles, i: usize, t: f64, shape: &[f64]) -> [f64; 2] {
         match &self.inlet {
-            Some(b) => [b.profile.velocity(b.profile.row(p.y[i]), t), 0.0],
+            Some(b) => [Self::row_velocity(b, b.profile.row(p.y[i]), t, shape), 0.0],
             None => [0.0, 0.0],
         }
     }
@@ -113,11 +180,11 @@ impl OpenBoundaries {
     /// Sets the velocity of buffer particles at time t: the inlet profile, and
     /// the outlet's zero-gradient extrapolation of the fluid upstream. Sums run
     /// in index order (sequential): the result does not depend on threads.
-    pub fn impose(&self, p: &mut Particles, t: f64) {
+    pub fn impose(&self, p: &mut Particles, t: f64, shape: &[f64]) {
         if let Some(b) = &self.inlet {
             for i in 0..p.len() {
                 if p.kind[i] == Kind::Inlet as u32 {
-                    [p.u[i], p.v[i]] = [b.profile.velocity(b.profile.row(p.y[i]), t), 0.0];
+                    [p.u[i], p.v[i]] = [Self::row_velocity(b, b.profile.row(p.y[i]), t, shape), 0.0];
                 }
             }
         }
@@ -163,10 +230,10 @@ impl OpenBoundaries {
     /// Without it the buffer holds ∂P/∂x = 0: at the accelerating phases of
     /// the seed's pulse the fluid next to the inlet then lags it, and the
     /// run blew up within 0.7 s (measured).
-    pub fn inlet_pressure_gradient(&self, p: &Particles, a: usize, t: f64, dt: f64) -> f64 {
+    pub fn inlet_pressure_gradient(&self, p: &Particles, a: usize, t: f64, dt: f64, shape: &[f64]) -> f64 {
         let Some(b) = &self.inlet else { return 0.0 };
         let j = b.profile.row(p.y[a]);
-        let accel = (b.profile.velocity(j, t + dt) - b.profile.velocity(j, t)) / dt;
+        let accel = (Self::row_velocity(b, j, t + dt, shape) - Self::row_velocity(b, j, t, shape)) / dt;
         -p.rho0[a] * accel
     }
 
@@ -284,7 +351,16 @@ mod tests {
         let tp = Template { mass: 1.0, rho0: 1.0, h: 1.0, mu: 0.0, material: 0, block: 0 };
         let profile = InflowProfile::new(ProfileKind::Plug, Signal::constant(u), 0.0, dx, 2, 1.0);
         let ob = OpenBoundaries {
-            inlet: Some(Inlet { x: [-3.0, 0.0], y: [0.0, 2.0], dx, profile, template: tp }),
+            inlet: Some(Inlet {
+                x: [-3.0, 0.0],
+                y: [0.0, 2.0],
+                dx,
+                profile,
+                template: tp,
+                follow_fluid: false,
+                strip: 3.0 * dx,
+                extension_rows: false,
+            }),
             outlet: Some(Outlet { x: [10.0, 13.0], y: [0.0, 2.0], dx, strip: 3.0 }),
         };
         let mut p = Particles::default();
@@ -313,7 +389,7 @@ mod tests {
         assert!((m0 - 20.0).abs() < 1e-12, "{m0}");
         // March the whole lattice at u = 1 in steps of 0.25 dx.
         for step in 0..40 {
-            ob.impose(&mut p, 0.0);
+            ob.impose(&mut p, 0.0, &[]);
             for i in 0..p.len() {
                 p.u[i] = 1.0;
                 p.x[i] += 0.25;
@@ -350,7 +426,7 @@ mod tests {
                 p.u[i] = if p.y[i] < 1.0 { 0.3 } else { 0.7 };
             }
         }
-        ob.impose(&mut p, 0.0);
+        ob.impose(&mut p, 0.0, &[]);
         for i in 0..p.len() {
             if p.kind[i] == Kind::Outlet as u32 {
                 let want = if p.y[i] < 1.0 { 0.3 } else { 0.7 };
@@ -360,5 +436,47 @@ mod tests {
                 assert_eq!(p.u[i], 1.0);
             }
         }
+    }
+
+    #[test]
+    fn a_fluid_shaped_inlet_takes_the_fluid_rows_at_the_mean_velocity() {
+        let (mut ob, mut p) = channel(1.0);
+        if let Some(b) = ob.inlet.as_mut() {
+            b.follow_fluid = true;
+            b.profile.mean = Signal { a: 1.0, b: 0.5, period: 4.0 };
+        }
+        // Fluid rows at 0.2 (lower) and 1.0 (upper): shape ∓0.4 about their mean 0.6.
+        for i in 0..p.len() {
+            if p.is_fluid(i) {
+                p.u[i] = if p.y[i] < 1.0 { 0.2 } else { 1.0 };
+            }
+        }
+        let shape = ob.inlet_shape(&p);
+        assert_eq!(shape.len(), 2);
+        assert!((shape[0] + 0.4).abs() < 1e-15 && (shape[1] - 0.4).abs() < 1e-15, "{shape:?}");
+        let t = 1.0; // U(1) = 1 + 0.5 sin(π/2) = 1.5
+        ob.impose(&mut p, t, &shape);
+        let (mut sum, mut n) = (0.0, 0);
+        for i in 0..p.len() {
+            if p.kind[i] == Kind::Inlet as u32 {
+                let want = if p.y[i] < 1.0 { 1.1 } else { 1.9 };
+                assert!((p.u[i] - want).abs() < 1e-14, "{} vs {want}", p.u[i]);
+                sum += p.u[i];
+                n += 1;
+            }
+        }
+        // The section mean is U(t) exactly (both rows hold the same count).
+        assert!((sum / n as f64 - 1.5).abs() < 1e-14);
+        // Its pressure gradient is that of the mean's acceleration alone.
+        let a = (0..p.len()).find(|&i| p.kind[i] == Kind::Inlet as u32).unwrap_or(0);
+        let dt = 0.01;
+        let g = ob.inlet_pressure_gradient(&p, a, t, dt, &shape);
+        let want = -(ob.inlet.as_ref().map_or(0.0, |b| b.profile.mean.at(t + dt) - b.profile.mean.at(t))) / dt;
+        assert!((g - want).abs() < 1e-12 * want.abs().max(1.0), "{g} vs {want}");
+        // A profile inlet has no shape.
+        if let Some(b) = ob.inlet.as_mut() {
+            b.follow_fluid = false;
+        }
+        assert!(ob.inlet_shape(&p).is_empty());
     }
 }

@@ -138,6 +138,9 @@ pub fn open_boundaries(case: &CaseFile) -> OpenBoundaries {
                 material: mat_index(&b.material),
                 block: blocks as u32,
             },
+            follow_fluid: b.shape == InletShape::Fluid,
+            strip: crate::kernel::SUPPORT * h,
+            extension_rows: b.pressure_rows == InletPressureRows::Extension,
         }
     });
     let outlet = case.outlet.as_ref().map(|b| Outlet { x: b.x, y: b.y, dx, strip: crate::kernel::SUPPORT * h });
@@ -168,6 +171,7 @@ pub fn particles(case: &CaseFile) -> Result<Particles, WallNormalError> {
         p.id[i] = i as u32;
         i
     };
+    let ob = open_boundaries(case);
     for (bi, f) in case.fluid.iter().enumerate() {
         let m = &case.materials[&f.material];
         let (eu, ev, ep) = (value(&f.velocity[0]), value(&f.velocity[1]), value(&f.pressure));
@@ -175,8 +179,8 @@ pub fn particles(case: &CaseFile) -> Result<Particles, WallNormalError> {
         for (x, y) in lattice(f.x, f.y, dx) {
             let (x, y) = (x + f.perturb * dx * rnd.next_centered(), y + f.perturb * dx * rnd.next_centered());
             let i = add(&mut p, x, y, m, Kind::Fluid, mat_index(&f.material), bi as u32);
-            p.u[i] = eu.eval(x, y);
-            p.v[i] = ev.eval(x, y);
+            [p.u[i], p.v[i]] =
+                if f.inlet_profile { ob.inlet_velocity(&p, i, 0.0, &[]) } else { [eu.eval(x, y), ev.eval(x, y)] };
             p.p[i] = ep.eval(x, y);
         }
     }
@@ -185,7 +189,6 @@ pub fn particles(case: &CaseFile) -> Result<Particles, WallNormalError> {
     let ns = case.solid.len();
     // The buffers: lattices of fluid material, of kind Inlet and Outlet, with
     // the inlet's velocity at t = 0.
-    let ob = open_boundaries(case);
     for (k, (kind, x, y, mat)) in [
         case.inlet.as_ref().map(|b| (Kind::Inlet, b.x, b.y, &b.material)),
         case.outlet.as_ref().map(|b| (Kind::Outlet, b.x, b.y, &b.material)),
@@ -198,7 +201,7 @@ pub fn particles(case: &CaseFile) -> Result<Particles, WallNormalError> {
         for (x, y) in lattice(x, y, dx) {
             let i = add(&mut p, x, y, m, kind, mat_index(mat), (nf + nw + ns + k) as u32);
             if kind == Kind::Inlet {
-                p.u[i] = ob.inlet_velocity(&p, i, 0.0)[0];
+                p.u[i] = ob.inlet_velocity(&p, i, 0.0, &[])[0];
             }
         }
     }
@@ -215,6 +218,7 @@ pub fn particles(case: &CaseFile) -> Result<Particles, WallNormalError> {
             x,
             y,
             velocity: Default::default(),
+            inlet_profile: false,
             pressure: Value::Num(0.0),
             perturb: 0.0,
         });

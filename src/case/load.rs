@@ -344,6 +344,15 @@ impl Validator<'_> {
                 return Err(self.err(top("inlet"), "profile", "the Womersley profile needs a fluid viscosity > 0"));
             }
         }
+        if case.inlet.is_none()
+            && let Some(i) = case.fluid.iter().position(|f| f.inlet_profile)
+        {
+            return Err(self.err(
+                Loc { table: "fluid", index: Some(i) },
+                "inlet_profile",
+                "true needs an [inlet] whose profile it copies; add one or remove the key",
+            ));
+        }
         if let (Some(i), Some(o)) = (&case.inlet, &case.outlet)
             && o.x[0] < i.x[1] + need
         {
@@ -416,6 +425,14 @@ impl Validator<'_> {
         }
         if let Some(v) = t.max_speed {
             self.positive(top("time"), "max_speed", v, "m/s")?;
+        }
+        let alpha = case.pressure.density_relaxation;
+        if !(0.0..=1.0).contains(&alpha) {
+            return Err(self.err(
+                top("pressure"),
+                "density_relaxation",
+                format!("is {alpha}; expected 0 ≤ α ≤ 1 (0: off; small values such as 0.02 relax the density over ~1/α steps)"),
+            ));
         }
         let j = &case.pressure.jacobi;
         if !(j.omega > 0.0 && j.omega <= 1.0) {

@@ -125,6 +125,11 @@ pub struct FluidBlock {
     /// Initial velocity [u, v] (m/s): numbers or expressions in x, y.
     #[serde(default)]
     pub velocity: [Value; 2],
+    /// Start with the inlet's velocity profile at t = 0 (u of the particle's
+    /// row, v = 0) in place of `velocity`: the developed flow the inlet feeds,
+    /// so that inlet and channel agree from the first step.
+    #[serde(default)]
+    pub inlet_profile: bool,
     /// Initial pressure (Pa): the first warm start.
     #[serde(default)]
     pub pressure: Value,
@@ -191,6 +196,34 @@ pub struct InletSpec {
     /// "plug" (default), "parabolic" or "womersley".
     #[serde(default)]
     pub profile: crate::boundary::inflow_profile::ProfileKind,
+    /// "profile" (default): the rows keep the profile's shape at all times;
+    /// "fluid": the profile at t = 0, then the fluid's own shape just
+    /// downstream, shifted to the mean U(t) (`OpenBoundaries::inlet_shape`).
+    #[serde(default)]
+    pub shape: InletShape,
+    /// The inlet's rows of the pressure equation: "continuity" (default):
+    /// the compression at its particles plus the source of the imposed
+    /// gradient; "extension": that source only (boundary/open.rs,
+    /// `inlet_rows_extend`).
+    #[serde(default)]
+    pub pressure_rows: InletPressureRows,
+}
+
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum InletPressureRows {
+    #[default]
+    Continuity,
+    Extension,
+}
+
+/// How an inlet's velocity varies across the section after t = 0.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum InletShape {
+    #[default]
+    Profile,
+    Fluid,
 }
 
 /// An outlet buffer: fluid particles at P = 0; the flow leaves the fluid at `x[0]`.
@@ -371,6 +404,10 @@ pub enum SolverKind {
 pub struct PressureSpec {
     #[serde(default)]
     pub solver: SolverKind,
+    /// α of the density relaxation (physics/density_relaxation.rs), projection
+    /// solvers only; 0 (default): the seed's divergence-free projection.
+    #[serde(default)]
+    pub density_relaxation: f64,
     #[serde(default)]
     pub jacobi: JacobiSpec,
     #[serde(default)]

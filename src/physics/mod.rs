@@ -5,6 +5,7 @@
 pub mod body_force;
 pub mod continuity;
 pub mod density_diffusion;
+pub mod density_relaxation;
 pub mod elastic_stress;
 pub mod fsi;
 pub mod poisson;
