@@ -159,10 +159,14 @@ impl Simulation {
 
     /// The stability limits at the current state.
     pub fn limits(&self) -> DtLimits {
+        self.limits_at(max_speed(&self.particles).max(self.speed_hint))
+    }
+
+    /// The limits with the advective one taken at `speed` (m/s).
+    fn limits_at(&self, speed: f64) -> DtLimits {
         let p = &self.particles;
         let h_min = p.h.iter().copied().fold(f64::INFINITY, f64::min);
         let nu_max = (0..p.len()).filter(|&i| p.is_fluid(i)).map(|i| p.mu[i] / p.rho0[i]).fold(0.0, f64::max);
-        let speed = max_speed(p).max(self.speed_hint);
         let c0 = self.stepper.solver.equation_of_state().map(|e| e.sound_speed).unwrap_or(0.0);
         let mut lim =
             DtLimits::new(&self.dt_coefficients, h_min, nu_max, speed, self.stepper.settings.body_force.max_abs(), c0);
@@ -173,6 +177,36 @@ impl Simulation {
             .fold(f64::INFINITY, f64::min);
         lim.elastic = elastic;
         lim
+    }
+
+    /// Stops a run whose step has collapsed: below `COLLAPSE` of the step
+    /// the limits give at the case's speed scale (`speed_hint`: its
+    /// `max_speed`, initial and inflow speeds). Such a run has a particle
+    /// thrown at a speed far beyond the flow's and would otherwise creep on,
+    /// finite, writing checkpoints of a broken state (measured: the seed's
+    /// pulse at h = Δx went on at dt ≈ 1e-84 s).
+    fn check_collapse(&self, dt: f64) -> Result<(), StepError> {
+        const COLLAPSE: f64 = 1e-3;
+        if self.fixed_dt.is_some() {
+            return Ok(());
+        }
+        let reference = self.limits_at(self.speed_hint).min();
+        if !(reference.is_finite() && dt < COLLAPSE * reference) {
+            return Ok(());
+        }
+        let p = &self.particles;
+        let speed = |i: usize| p.u[i].hypot(p.v[i]);
+        let i = (0..p.len()).max_by(|&a, &b| speed(a).total_cmp(&speed(b))).unwrap_or(0);
+        Err(StepError::TimeStepCollapsed {
+            step: self.step,
+            t: self.t,
+            dt,
+            reference,
+            ratio: COLLAPSE,
+            id: p.id.get(i).copied().unwrap_or(0),
+            kind: if p.is_empty() { Kind::Fluid } else { p.kind_of(i) },
+            speed: if p.is_empty() { 0.0 } else { speed(i) },
+        })
     }
 
     /// The step the rule gives now.
@@ -212,6 +246,7 @@ impl Simulation {
             if remaining <= 1e-9 * dt {
                 return Ok(true);
             }
+            self.check_collapse(dt)?;
             // Avoid a tiny last step: split the last two evenly.
             // (A last step up to 1e-6 longer than dt absorbs the round-off of t.)
             let dt = if remaining <= dt * (1.0 + 1e-6) {

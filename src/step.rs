@@ -103,6 +103,12 @@ pub enum StepError {
     Neighbours { step: u64, source: NeighbourError },
     #[error("step {step}, phase `pressure`: {source}")]
     Pressure { step: u64, source: SolveError },
+    #[error(
+        "step {step} (t = {t:.6e} s), phase `time step`: the step collapsed to {dt:.3e} s, below {ratio:e} of the \
+         {reference:.3e} s the case's speed scale gives; particle id {id} (kind {kind:?}) moves at {speed:.3e} m/s. \
+         The run is unstable"
+    )]
+    TimeStepCollapsed { step: u64, t: f64, dt: f64, reference: f64, ratio: f64, id: u32, kind: Kind, speed: f64 },
 }
 
 /// The engine state that persists across steps, minus the particles.
