@@ -121,7 +121,12 @@ impl Simulation {
             particles,
             t: 0.0,
             step: 0,
-            dt_coefficients: DtCoefficients { viscous: t.viscous, cfl: t.cfl, force: t.force },
+            dt_coefficients: DtCoefficients {
+                viscous: t.viscous,
+                cfl: t.cfl,
+                force: t.force,
+                elastic: t.elastic.unwrap_or(t.cfl),
+            },
             fixed_dt: t.dt,
             speed_hint,
             pressure_iterations: 0,
@@ -173,7 +178,7 @@ impl Simulation {
         // Elastic waves: Δt ≤ C_u h/c_p, c_p = ((K + 4G/3)/ρ0)^½ (P-wave speed), over the solid particles.
         let elastic = (0..p.len())
             .filter(|&i| p.is_solid(i))
-            .map(|i| self.dt_coefficients.cfl * p.h[i] / ((p.bulk[i] + 4.0 * p.shear[i] / 3.0) / p.rho0[i]).sqrt())
+            .map(|i| self.dt_coefficients.elastic * p.h[i] / ((p.bulk[i] + 4.0 * p.shear[i] / 3.0) / p.rho0[i]).sqrt())
             .fold(f64::INFINITY, f64::min);
         lim.elastic = elastic;
         lim
@@ -216,7 +221,10 @@ impl Simulation {
 
     /// One step of at most `dt_max`.
     pub fn step_once(&mut self, dt: f64) -> Result<StepReport, StepError> {
-        let r = self.stepper.advance(&mut self.particles, self.t, dt, self.step)?;
+        // The shift is scaled when the solids' elastic waves, not the fluid, set the step.
+        let lim = self.limits();
+        let shift_fraction = (lim.elastic / lim.fluid()).min(1.0);
+        let r = self.stepper.advance(&mut self.particles, self.t, dt, shift_fraction, self.step)?;
         self.step += 1;
         self.t += dt;
         self.pressure_iterations += r.pressure.iterations as u64;

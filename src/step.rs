@@ -57,6 +57,8 @@ pub struct Scratch {
     coeff: Vec<f64>,
     rhs: Vec<f64>,
     dirichlet: Vec<bool>,
+    /// Coupled solids: on a traction-free face (P = 0 rows).
+    free: Vec<bool>,
     u_hat: Vec<[f64; 2]>,
     shift: Vec<[f64; 4]>,
     /// Total-Lagrangian solids: B, F, the first Piola–Kirchhoff and the Cauchy stress.
@@ -156,7 +158,16 @@ impl Stepper {
     }
 
     /// Advances `p` from t to t + dt. `step` is the index of this step.
-    pub fn advance(&mut self, p: &mut Particles, t: f64, dt: f64, step: u64) -> Result<StepReport, StepError> {
+    /// `shift_fraction` (≤ 1) scales the shift: the elastic limit over the
+    /// fluid's own when the former binds (`shifting`), else 1.
+    pub fn advance(
+        &mut self,
+        p: &mut Particles,
+        t: f64,
+        dt: f64,
+        shift_fraction: f64,
+        step: u64,
+    ) -> Result<StepReport, StepError> {
         let domain = self.settings.domain;
         let se = self.settings.sort_every;
         let sort_step = se > 0 && step % se == 0;
@@ -420,14 +431,32 @@ impl Stepper {
                 let row = nl.offsets[a] as usize..nl.offsets[a + 1] as usize;
                 poisson::coefficients(&c, coupled, &c.p.mass, rho_t, a, row, out);
             });
+            if coupled {
+                // Traction-free faces of coupled solids (fsi::volume_fraction_ratio).
+                s.free.resize(n, false);
+                let mut theta0 = (f64::NAN, f64::NAN, 1.0);
+                for i in 0..n {
+                    s.free[i] = false;
+                    if p.is_solid(i) && p.fixed[i] == 0 {
+                        let sdx = (p.mass[i] / p.rho0[i]).sqrt();
+                        if (sdx, p.h[i]) != (theta0.0, theta0.1) {
+                            theta0 = (sdx, p.h[i], density_relaxation::lattice_volume_fraction(sdx, p.h[i]));
+                        }
+                        let row = nl.offsets[i] as usize..nl.offsets[i + 1] as usize;
+                        s.free[i] = fsi::volume_fraction_ratio(&c, theta0.2, i, row) < fsi::FREE_SURFACE_FRACTION;
+                    }
+                }
+            }
             for i in 0..n {
-                // Solids alone keep the pressure of their own stress, and the
-                // outlet buffer is held at P = 0 (Dirichlet rows).
+                // Solids alone keep the pressure of their own stress, the
+                // outlet buffer is held at P = 0, and so are the free faces of
+                // coupled solids (Dirichlet rows).
                 let outlet = p.kind[i] == Kind::Outlet as u32;
-                let dirichlet = (p.is_solid(i) && !coupled) || outlet;
+                let free = coupled && s.free[i];
+                let dirichlet = (p.is_solid(i) && !coupled) || outlet || free;
                 s.rhs[i] = if dirichlet { 0.0 } else { poisson::rhs(s.rho_t[i], p.rho0[i], dt) };
                 s.dirichlet[i] = dirichlet;
-                if outlet {
+                if outlet || free {
                     p.p[i] = 0.0;
                 }
             }
@@ -547,7 +576,7 @@ impl Stepper {
             let _g = tracing::info_span!("shifting").entered();
             s.shift.resize(n, [0.0; 4]);
             let c = Ctx { p, nl: &self.nl, pairs: &self.pairs };
-            gather(&self.nl, &mut s.shift, |a, row| shifting::shift(&c, &sp, a, row));
+            gather(&self.nl, &mut s.shift, |a, row| shifting::shift(&c, &sp, shift_fraction, a, row));
             for i in 0..n {
                 let d = s.shift[i];
                 p.x[i] += d[0];

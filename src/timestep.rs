@@ -11,11 +11,13 @@ pub struct DtCoefficients {
     pub viscous: f64,
     pub cfl: f64,
     pub force: f64,
+    /// C of the elastic-wave limit Δt ≤ C h/c_p of solids.
+    pub elastic: f64,
 }
 
 impl Default for DtCoefficients {
     fn default() -> Self {
-        DtCoefficients { viscous: 0.125, cfl: 0.25, force: 0.25 }
+        DtCoefficients { viscous: 0.125, cfl: 0.25, force: 0.25, elastic: 0.25 }
     }
 }
 
@@ -44,6 +46,10 @@ impl DtLimits {
     }
     pub fn min(&self) -> f64 {
         self.viscous.min(self.advective).min(self.body_force).min(self.acoustic).min(self.elastic)
+    }
+    /// The fluid's own step: every limit but the elastic one.
+    pub fn fluid(&self) -> f64 {
+        self.viscous.min(self.advective).min(self.body_force).min(self.acoustic)
     }
     /// Name of the limit that binds.
     pub fn binding(&self) -> &'static str {

@@ -32,6 +32,9 @@ fn the_shipped_cases_are_valid() {
         "poiseuille_elastic_walls",
         "elastic_block_in_water",
         "channel_steady_inflow",
+        "pulsatile_channel_rigid",
+        "pulsatile_channel",
+        "pulsatile_channel_soft",
     ] {
         let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join(format!("cases/{f}.toml"));
         Simulation::from_file(&path).unwrap_or_else(|e| panic!("{f}: {e}"));
@@ -63,6 +66,14 @@ fn negative_viscosity() {
     let line = line_of(&src, "viscosity = -1.0e-3");
     assert!(e.starts_with(&format!("bad.toml:{line}: `materials.water.viscosity`")), "{e}");
     assert!(e.contains("expected a dynamic viscosity ≥ 0"), "{e}");
+}
+
+#[test]
+fn negative_elastic_courant_number() {
+    let src = GOOD.replace("[time]\n", "[time]\nelastic = -0.25\n");
+    let e = error_of(&src);
+    assert!(e.starts_with("bad.toml") && e.contains("`time.elastic`"), "{e}");
+    assert!(e.contains("dimensionless coefficient"), "{e}");
 }
 
 #[test]

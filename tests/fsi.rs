@@ -146,3 +146,60 @@ fn fluid_solid_momentum_exchange_is_exact() {
     assert!(drift < 1e-10, "total momentum drifted by {drift:e}");
     assert!(solid_m1 < 0.9 * solid_m0, "the fluid did not take momentum from the solid");
 }
+
+/// The seed's case (`cases/pulsatile_channel.toml`: flexible walls, G =
+/// 1.5 MPa, dt = 4.9e-7 s from the wall's elastic waves) through its first
+/// 205 steps (0.1 ms). Before the traction-free faces (P = 0 rows on the
+/// wall's outer face, fsi::volume_fraction_ratio) and the Δt-scaled shift it
+/// blew up within 4 to 19 steps: the pressure on the outer face threw it off,
+/// and the per-step shift drew the fluid into the walls. Checked: the wall's
+/// outer faces carry P = 0, the fluid moves only as its velocity carries it,
+/// no fluid is inside a wall, and the walls stay still (the load is still
+/// a few Pa).
+#[test]
+fn seed_channel_with_flexible_walls_first_steps() {
+    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("cases/pulsatile_channel.toml");
+    let mut sim = Simulation::from_file(&path).unwrap();
+    let start: Vec<(f64, f64)> = {
+        let p = &sim.particles;
+        (0..p.len()).map(|i| (p.x[i], p.y[i])).collect()
+    };
+    let ids0: Vec<u32> = sim.particles.id.clone();
+    let mut steps = 0;
+    sim.advance_to(1.0e-4, |_| steps += 1).unwrap();
+    let p = &sim.particles;
+    let (mut outer, mut outer_nonzero, mut moved_fluid, mut moved_wall) = (0, 0, 0.0f64, 0.0f64);
+    for i in 0..p.len() {
+        let id = p.id[i];
+        let Some(j) = ids0.iter().position(|&k| k == id) else { continue };
+        let d = (p.x[i] - start[j].0).hypot(p.y[i] - start[j].1);
+        if p.is_solid(i) {
+            moved_wall = moved_wall.max(d);
+            // The outer face's layer (y = ±0.01775) away from the clamps.
+            if (p.y0[i].abs() - 0.01775).abs() < 1e-6 && p.fixed[i] == 0 {
+                outer += 1;
+                if p.p[i] != 0.0 {
+                    outer_nonzero += 1;
+                }
+            }
+        } else if p.is_fluid(i) {
+            moved_fluid = moved_fluid.max(d);
+            assert!(p.y[i].abs() < 0.015, "fluid id {id} at y = {} is inside a wall", p.y[i]);
+        }
+    }
+    eprintln!(
+        "seed channel: {steps} steps to t = {:.3e} s, dt {:.3e} s; fluid moved <= {moved_fluid:.3e} m, wall <= {moved_wall:.3e} m; \
+         outer-face rows {outer}, non-zero P {outer_nonzero}; closest pair {:.3} dx",
+        sim.t,
+        sim.last.dt,
+        sim.closest_pair()
+    );
+    assert!(steps >= 200, "{steps} steps");
+    assert!(outer >= 2 * 180 && outer_nonzero == 0, "{outer_nonzero} of {outer} outer-face rows with P ≠ 0");
+    // Advection: 8.7 mm/s for 1e-4 s is 8.7e-7 m. The scaled shift, at most
+    // 0.1 h per fluid step (3.7e-3 s), adds up to ~3e-6 m over 1e-4 s; it
+    // reaches that cap beside the clamp (measured 5.6e-6 m in all). Unscaled,
+    // the cap 0.1 h = 1.2e-4 m applies to every one of the 205 steps.
+    assert!(moved_fluid < 1.0e-5, "fluid moved {moved_fluid:e} m");
+    assert!(moved_wall < 1.0e-7, "wall moved {moved_wall:e} m");
+}

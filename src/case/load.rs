@@ -417,7 +417,8 @@ impl Validator<'_> {
         }
         let t = &case.time;
         self.positive(top("time"), "t_end", t.t_end, "s")?;
-        for (k, v) in [("viscous", t.viscous), ("cfl", t.cfl), ("force", t.force)] {
+        let elastic = t.elastic.unwrap_or(t.cfl);
+        for (k, v) in [("viscous", t.viscous), ("cfl", t.cfl), ("force", t.force), ("elastic", elastic)] {
             self.positive(top("time"), k, v, "dimensionless coefficient")?;
         }
         if let Some(dt) = t.dt {

@@ -374,6 +374,8 @@ pub struct TimeSpec {
     pub cfl: f64,
     #[serde(default = "c_force")]
     pub force: f64,
+    /// Courant number of the solids' elastic-wave limit (default: `cfl`).
+    pub elastic: Option<f64>,
 }
 
 fn c_visc() -> f64 {

@@ -10,7 +10,14 @@
 //! at |δr_a| ≤ 0.1 h_a and the velocity is corrected to the shifted position
 //! by a first-order Taylor step u_a ← u_a + (δr_a·∇)u_a, with
 //! ∇u_a = Σ_b (m_b/ρ_b)(u_b − u_a) ⊗ ∇_a W_ab (Lind et al. 2012, eq. 27).
-//! Only fluid particles are shifted; walls count in ∇C.
+//! Only fluid particles are shifted; walls and solids count in ∇C (they fill
+//! space as fluid does; a solid left out was a hole that drew the fluid into
+//! it). Lind et al.'s D is per step, for a step at the fluid's own limit; when
+//! the solids' elastic-wave limit sets Δt (the seed's wall: 4.9e-7 s against
+//! the fluid's 3.7e-3 s) the shift is scaled by Δt_elastic/Δt_fluid < 1, so
+//! that the particles are shifted as much per unit time as the fluid alone
+//! would be (unscaled, the seed's fluid flooded its walls within a few
+//! hundred steps). Fluid-only cases are unchanged.
 
 use super::Ctx;
 use crate::kernel;
@@ -26,9 +33,9 @@ pub struct ShiftParams {
     pub clump_n: i32,
 }
 
-/// The shift δr of fluid particle `a` and its Taylor-corrected velocity change.
-/// Returns [δx, δy, δu, δv].
-pub fn shift(c: &Ctx, sp: &ShiftParams, a: usize, row: std::ops::Range<usize>) -> [f64; 4] {
+/// The shift δr of fluid particle `a` and its Taylor-corrected velocity change,
+/// with D = A h² · `fraction` (Δt_elastic/Δt_fluid, at most 1). Returns [δx, δy, δu, δv].
+pub fn shift(c: &Ctx, sp: &ShiftParams, fraction: f64, a: usize, row: std::ops::Range<usize>) -> [f64; 4] {
     let p = c.p;
     if !p.is_fluid(a) {
         return [0.0; 4];
@@ -40,9 +47,6 @@ pub fn shift(c: &Ctx, sp: &ShiftParams, a: usize, row: std::ops::Range<usize>) -
     let (mut gux, mut guy, mut gvx, mut gvy) = (0.0, 0.0, 0.0, 0.0);
     for k in row {
         let b = c.nl.indices[k] as usize;
-        if p.is_solid(b) {
-            continue;
-        }
         let vol = p.mass[b] / p.rho0[b];
         let wx = c.pairs.f[k] * c.pairs.dx[k];
         let wy = c.pairs.f[k] * c.pairs.dy[k];
@@ -56,7 +60,7 @@ pub fn shift(c: &Ctx, sp: &ShiftParams, a: usize, row: std::ops::Range<usize>) -
         gvx += vol * dv * wx;
         gvy += vol * dv * wy;
     }
-    let d = sp.coefficient * h * h;
+    let d = sp.coefficient * h * h * fraction.min(1.0);
     let (mut sx, mut sy) = (-d * gx, -d * gy);
     let len = sx.hypot(sy);
     let cap = 0.1 * h;
