@@ -40,7 +40,7 @@ use crate::{PressureProblem, PressureSolver, SolveError, SolveStats, reduce};
 use faer::dyn_stack::{MemBuffer, MemStack};
 use faer::matrix_free::InitialGuessStatus;
 use faer::matrix_free::conjugate_gradient::{CgError, CgParams, conjugate_gradient, conjugate_gradient_scratch};
-use faer::sparse::linalg::cholesky::factorize_symbolic_cholesky;
+use faer::sparse::linalg::cholesky::{SymbolicCholesky, factorize_symbolic_cholesky};
 use faer::sparse::{SparseColMat, SparseColMatRef, SparseRowMat, SymbolicSparseColMat, SymbolicSparseRowMat};
 use faer::{Col, Conj, Mat, Par, Side};
 use rayon::prelude::*;
@@ -100,6 +100,10 @@ pub struct CgReport {
     pub assembly_time: Duration,
     /// Wall time of the solve proper (factorisation included for Cholesky).
     pub solve_time: Duration,
+    /// Cholesky: symbolic analyses done and reused so far (the pattern of S
+    /// unchanged since the last one).
+    pub symbolic_analyses: u64,
+    pub symbolic_reuses: u64,
 }
 
 /// The CG pressure step.
@@ -108,6 +112,7 @@ pub struct ConjugateGradient {
     report: CgReport,
     history: Vec<f64>,
     work: Work,
+    symbolic: SymbolicCache,
 }
 
 /// Scratch vectors of the PCG loop, kept between solves.
@@ -130,7 +135,13 @@ impl Work {
 
 impl ConjugateGradient {
     pub fn new(settings: CgSettings) -> Self {
-        ConjugateGradient { settings, report: CgReport::default(), history: Vec::new(), work: Work::default() }
+        ConjugateGradient {
+            settings,
+            report: CgReport::default(),
+            history: Vec::new(),
+            work: Work::default(),
+            symbolic: SymbolicCache::default(),
+        }
     }
 
     /// What the last solve reported (sizes, asymmetry, timings).
@@ -609,15 +620,55 @@ fn faer_cg(sys: &System, x: &mut [f64], tol: f64, max_iterations: u32, w: &mut W
     Ok(Outcome { iterations, relative_residual: rel, converged: rel <= tol })
 }
 
+/// The symbolic Cholesky factorisation (AMD ordering, elimination tree,
+/// pattern of L) of the last matrix factored, with that matrix's pattern. It
+/// is a function of the pattern alone, so reusing it while the pattern is
+/// unchanged gives bit-for-bit the factor a fresh analysis would: restarts
+/// stay exact. (The seed's channel: analysis 7 ms, numeric factorisation
+/// 10 ms, solve 1.2 ms for 6.5e3 unknowns.)
+#[derive(Default)]
+struct SymbolicCache {
+    col_ptr: Vec<u32>,
+    row_idx: Vec<u32>,
+    symbolic: Option<SymbolicCholesky<u32>>,
+    /// Analyses done and reused (`CgReport`).
+    analysed: u64,
+    reused: u64,
+}
+
+impl SymbolicCache {
+    fn get(&mut self, a: SparseColMatRef<'_, u32, f64>) -> Result<&SymbolicCholesky<u32>, String> {
+        let sa = a.symbolic();
+        let same = self.symbolic.is_some() && self.col_ptr == sa.col_ptr() && self.row_idx == sa.row_idx();
+        if same {
+            self.reused += 1;
+        } else {
+            self.symbolic = None;
+            let symbolic = factorize_symbolic_cholesky(sa, Side::Lower, Default::default(), Default::default())
+                .map_err(|e| format!("{e:?}"))?;
+            self.col_ptr.clear();
+            self.col_ptr.extend_from_slice(sa.col_ptr());
+            self.row_idx.clear();
+            self.row_idx.extend_from_slice(sa.row_idx());
+            self.symbolic = Some(symbolic);
+            self.analysed += 1;
+        }
+        Ok(self.symbolic.as_ref().expect("set above"))
+    }
+}
+
 /// LLᵀ of S (faer's sparse Cholesky, AMD ordering, no regularisation) and a
 /// solve in place, sequential (`Par::Seq`): faer's parallel supernodal
 /// factorisation gave results that differ in the last bits between 1 and 2
 /// threads.
-fn llt_solve(a: SparseColMatRef<'_, u32, f64>, rhs: &mut Mat<f64>) -> Result<(), SolveError> {
+fn llt_solve(
+    a: SparseColMatRef<'_, u32, f64>,
+    rhs: &mut Mat<f64>,
+    cache: &mut SymbolicCache,
+) -> Result<(), SolveError> {
     let fail = |e: String| SolveError::Malformed(format!("sparse Cholesky failed ({e}): S is not positive definite"));
     let par = Par::Seq;
-    let symbolic = factorize_symbolic_cholesky(a.symbolic(), Side::Lower, Default::default(), Default::default())
-        .map_err(|e| fail(format!("{e:?}")))?;
+    let symbolic = cache.get(a).map_err(fail)?;
     let mut l_values = vec![0.0; symbolic.len_val()];
     let mut mem = MemBuffer::new(symbolic.factorize_numeric_llt_scratch::<f64>(par, Default::default()));
     let llt = symbolic
@@ -639,7 +690,7 @@ fn llt_solve(a: SparseColMatRef<'_, u32, f64>, rhs: &mut Mat<f64>) -> Result<(),
 /// Direct solve of S x = b by sparse LLᵀ. In the singular case the first
 /// unknown is pinned (P = 0 there: its row and column are dropped); the caller
 /// removes the weighted mean afterwards.
-fn cholesky(sys: &System, x: &mut [f64], w: &mut Work) -> Result<Outcome, SolveError> {
+fn cholesky(sys: &System, x: &mut [f64], w: &mut Work, cache: &mut SymbolicCache) -> Result<Outcome, SolveError> {
     let n = sys.n();
     if sys.singular && n == 1 {
         x[0] = 0.0;
@@ -661,14 +712,14 @@ fn cholesky(sys: &System, x: &mut [f64], w: &mut Work) -> Result<Outcome, SolveE
         }
         let a = SparseColMat::new(SymbolicSparseColMat::new_checked(n - 1, n - 1, p2, None, i2), v2);
         let mut rhs = Mat::<f64>::from_fn(n - 1, 1, |i, _| sys.b[i + 1]);
-        llt_solve(a.as_ref(), &mut rhs)?;
+        llt_solve(a.as_ref(), &mut rhs, cache)?;
         x[0] = 0.0;
         for i in 1..n {
             x[i] = rhs[(i - 1, 0)];
         }
     } else {
         let mut rhs = Mat::<f64>::from_fn(n, 1, |i, _| sys.b[i]);
-        llt_solve(sys.mat.as_ref().transpose(), &mut rhs)?;
+        llt_solve(sys.mat.as_ref().transpose(), &mut rhs, cache)?;
         for (i, xi) in x.iter_mut().enumerate() {
             *xi = rhs[(i, 0)];
         }
@@ -722,7 +773,7 @@ impl ConjugateGradient {
                     pcg(&sys, &mut x, s.tolerance, s.max_iterations, &mut self.work, &mut self.history, on_iterate)?
                 }
                 CgMethod::FaerCg => faer_cg(&sys, &mut x, s.tolerance, s.max_iterations, &mut self.work)?,
-                CgMethod::Cholesky => cholesky(&sys, &mut x, &mut self.work)?,
+                CgMethod::Cholesky => cholesky(&sys, &mut x, &mut self.work, &mut self.symbolic)?,
             }
         };
         let t2 = Instant::now();
@@ -743,6 +794,8 @@ impl ConjugateGradient {
             converged: outcome.converged,
         };
         self.report.stats = stats;
+        self.report.symbolic_analyses = self.symbolic.analysed;
+        self.report.symbolic_reuses = self.symbolic.reused;
         self.report.assembly_time = t1 - t0;
         self.report.solve_time = t2 - t1;
         Ok(stats)
@@ -1036,7 +1089,7 @@ mod tests {
             let sys = assemble(&s.problem()).unwrap();
             let mut w = Work::default();
             let mut exact = vec![0.0; sys.n()];
-            cholesky(&sys, &mut exact, &mut w).unwrap();
+            cholesky(&sys, &mut exact, &mut w, &mut SymbolicCache::default()).unwrap();
             let mut errs = Vec::new();
             let mut x = vec![0.0; sys.n()];
             let e0: Vec<f64> = x.iter().zip(&exact).map(|(a, b)| a - b).collect();
@@ -1110,6 +1163,37 @@ mod tests {
             assert!(p1.iter().zip(&p2).all(|(a, b)| a.to_bits() == b.to_bits()));
             assert!(h1.iter().zip(&h2).all(|(a, b)| a.to_bits() == b.to_bits()) && h1.len() == h2.len());
         }
+    }
+
+    /// The symbolic analysis is reused while the pattern of S is unchanged
+    /// (new values, same neighbours), redone when it changes, and the
+    /// solutions are bit-for-bit those of a fresh solver.
+    #[test]
+    fn cholesky_reuses_its_analysis_for_an_unchanged_pattern() {
+        let a = lattice(40, 40, false, 0.4, 11);
+        let mut b = lattice(40, 40, false, 0.4, 11);
+        for (k, c) in b.coeff.iter_mut().enumerate() {
+            *c *= 1.0 + 0.01 * ((k % 7) as f64);
+        }
+        for (i, r) in b.rhs.iter_mut().enumerate() {
+            *r *= 1.0 + 0.02 * ((i % 5) as f64);
+        }
+        let c = lattice(40, 40, false, 0.3, 12); // other jitter: other neighbours
+        let mut cached = ConjugateGradient::new(settings(CgMethod::Cholesky, 1e-8));
+        let mut reports = Vec::new();
+        for s in [&a, &b, &c] {
+            let mut p = vec![0.0; s.rhs.len()];
+            cached.solve(&s.problem(), &mut p).unwrap();
+            reports.push(*cached.last_report());
+            let mut fresh = ConjugateGradient::new(settings(CgMethod::Cholesky, 1e-8));
+            let mut q = vec![0.0; s.rhs.len()];
+            fresh.solve(&s.problem(), &mut q).unwrap();
+            assert!(p.iter().zip(&q).all(|(x, y)| x.to_bits() == y.to_bits()));
+        }
+        assert_eq!(a.indices, b.indices);
+        assert_ne!(a.indices, c.indices);
+        let counts: Vec<(u64, u64)> = reports.iter().map(|r| (r.symbolic_analyses, r.symbolic_reuses)).collect();
+        assert_eq!(counts, [(1, 0), (1, 1), (2, 1)]);
     }
 
     fn all_methods() -> [ConjugateGradient; 3] {
