@@ -148,8 +148,8 @@ fn fluid_solid_momentum_exchange_is_exact() {
 }
 
 /// The seed's case (`cases/pulsatile_channel.toml`: flexible walls, G =
-/// 1.5 MPa, dt = 4.9e-7 s from the wall's elastic waves) through its first
-/// 205 steps (0.1 ms). Before the traction-free faces (P = 0 rows on the
+/// 1.5 MPa, dt = 1.22e-6 s from the wall's elastic waves) through its first
+/// 205 steps (0.25 ms). Before the traction-free faces (P = 0 rows on the
 /// wall's outer face, fsi::volume_fraction_ratio) and the Δt-scaled shift it
 /// blew up within 4 to 19 steps: the pressure on the outer face threw it off,
 /// and the per-step shift drew the fluid into the walls. Checked: the wall's
@@ -166,7 +166,7 @@ fn seed_channel_with_flexible_walls_first_steps() {
     };
     let ids0: Vec<u32> = sim.particles.id.clone();
     let mut steps = 0;
-    sim.advance_to(1.0e-4, |_| steps += 1).unwrap();
+    sim.advance_to(2.5e-4, |_| steps += 1).unwrap();
     let p = &sim.particles;
     let (mut outer, mut outer_nonzero, mut moved_fluid, mut moved_wall) = (0, 0, 0.0f64, 0.0f64);
     for i in 0..p.len() {
@@ -196,10 +196,10 @@ fn seed_channel_with_flexible_walls_first_steps() {
     );
     assert!(steps >= 200, "{steps} steps");
     assert!(outer >= 2 * 180 && outer_nonzero == 0, "{outer_nonzero} of {outer} outer-face rows with P ≠ 0");
-    // Advection: 8.7 mm/s for 1e-4 s is 8.7e-7 m. The scaled shift, at most
-    // 0.1 h per fluid step (3.7e-3 s), adds up to ~3e-6 m over 1e-4 s; it
-    // reaches that cap beside the clamp (measured 5.6e-6 m in all). Unscaled,
-    // the cap 0.1 h = 1.2e-4 m applies to every one of the 205 steps.
-    assert!(moved_fluid < 1.0e-5, "fluid moved {moved_fluid:e} m");
+    // Advection: 8.7 mm/s for 2.5e-4 s is 2.2e-6 m. The scaled shift, at most
+    // 0.1 h per fluid step (3.7e-3 s), adds up to ~8e-6 m over 2.5e-4 s; it
+    // reaches that cap beside the clamp. Unscaled, the cap 0.1 h = 1.2e-4 m
+    // applies to every one of the 205 steps.
+    assert!(moved_fluid < 2.5e-5, "fluid moved {moved_fluid:e} m");
     assert!(moved_wall < 1.0e-7, "wall moved {moved_wall:e} m");
 }
