@@ -54,6 +54,27 @@ pub fn dw_dr(r: f64, h: f64) -> f64 {
     -5.0 * SIGMA_2D / (h * h * h) * g
 }
 
+/// W(r, h) and F(r, h) = W'(r)/r together, from one set of powers: bit for bit
+/// `(w(r, h), grad_factor(r, h))` (the same operations in the same order).
+#[inline]
+pub fn w_and_grad_factor(r: f64, h: f64) -> (f64, f64) {
+    let s = r / h;
+    let (t3, t2, t1) = (3.0 - s, 2.0 - s, 1.0 - s);
+    let (q3, q2, q1) = (p4(t3), p4(t2), p4(t1));
+    let (f, g) = if s < 1.0 {
+        (q3 * t3 - 6.0 * (q2 * t2) + 15.0 * (q1 * t1), q3 - 6.0 * q2 + 15.0 * q1)
+    } else if s < 2.0 {
+        (q3 * t3 - 6.0 * (q2 * t2), q3 - 6.0 * q2)
+    } else if s < 3.0 {
+        (q3 * t3, q3)
+    } else {
+        (0.0, 0.0)
+    };
+    let w = SIGMA_2D / (h * h) * f;
+    let fr = if r > 0.0 { -5.0 * SIGMA_2D / (h * h * h) * g / r } else { 0.0 };
+    (w, fr)
+}
+
 /// F(r, h) = W'(r)/r (1/m⁴), so that ∇_a W_ab = F x_ab. Zero at r = 0 (x_ab = 0 there).
 #[inline]
 pub fn grad_factor(r: f64, h: f64) -> f64 {
@@ -91,6 +112,18 @@ mod tests {
         }
         assert_eq!(w(3.0 * h, h), 0.0);
         assert_eq!(dw_dr(3.0 * h, h), 0.0);
+    }
+
+    #[test]
+    fn value_and_gradient_together_are_bit_identical() {
+        for h in [1e-3, 0.37, 1.3] {
+            for i in 0..=700 {
+                let r = i as f64 * 0.005 * h;
+                let (wv, f) = w_and_grad_factor(r, h);
+                assert_eq!(wv.to_bits(), w(r, h).to_bits(), "w at r = {r}, h = {h}");
+                assert_eq!(f.to_bits(), grad_factor(r, h).to_bits(), "F at r = {r}, h = {h}");
+            }
+        }
     }
 
     #[test]

@@ -1,14 +1,15 @@
 //! Pair geometry computed once per step and reused by every pass of the step:
 //! for each CSR entry (a, b) the minimum-image separation x_ab = x_a − x_b,
-//! r_ab² and the kernel gradient factor F_ab = W'(r_ab, h_ab)/r_ab, so that
-//! ∇_a W_ab = F_ab x_ab (seed eq. 16) with h_ab = (h_a + h_b)/2.
+//! r_ab², the kernel value W_ab and the kernel gradient factor
+//! F_ab = W'(r_ab, h_ab)/r_ab, so that ∇_a W_ab = F_ab x_ab (seed eq. 16),
+//! with h_ab = (h_a + h_b)/2.
 
 use crate::kernel;
 use crate::neighbours::{Domain, NeighbourList};
 use rayon::prelude::*;
 
-/// The entries of one row: (particle, dx, dy, r², F, h_ab).
-type PairRow<'a> = (usize, &'a mut [f64], &'a mut [f64], &'a mut [f64], &'a mut [f64], &'a mut [f64]);
+/// The entries of one row: (particle, dx, dy, r², F, h_ab, W).
+type PairRow<'a> = (usize, &'a mut [f64], &'a mut [f64], &'a mut [f64], &'a mut [f64], &'a mut [f64], &'a mut [f64]);
 
 #[derive(Clone, Debug, Default)]
 pub struct Pairs {
@@ -19,6 +20,8 @@ pub struct Pairs {
     pub f: Vec<f64>,
     /// h_ab (m).
     pub h: Vec<f64>,
+    /// W_ab = W(r_ab, h_ab) (1/m²).
+    pub w: Vec<f64>,
 }
 
 impl Pairs {
@@ -26,14 +29,14 @@ impl Pairs {
     /// each writing only its own entries).
     pub fn compute(&mut self, nl: &NeighbourList, x: &[f64], y: &[f64], h: &[f64], domain: &Domain) {
         let m = nl.indices.len();
-        for v in [&mut self.dx, &mut self.dy, &mut self.r2, &mut self.f, &mut self.h] {
+        for v in [&mut self.dx, &mut self.dy, &mut self.r2, &mut self.f, &mut self.h, &mut self.w] {
             v.resize(m, 0.0);
         }
         let n = nl.len();
         // Split the entry arrays into one mutable slice per row.
         let mut rows: Vec<PairRow> = Vec::with_capacity(n);
-        let (mut dx, mut dy, mut r2, mut f, mut hh) =
-            (&mut self.dx[..], &mut self.dy[..], &mut self.r2[..], &mut self.f[..], &mut self.h[..]);
+        let (mut dx, mut dy, mut r2, mut f, mut hh, mut ww) =
+            (&mut self.dx[..], &mut self.dy[..], &mut self.r2[..], &mut self.f[..], &mut self.h[..], &mut self.w[..]);
         for a in 0..n {
             let len = (nl.offsets[a + 1] - nl.offsets[a]) as usize;
             let (d0, d1) = dx.split_at_mut(len);
@@ -41,10 +44,11 @@ impl Pairs {
             let (r0, r1) = r2.split_at_mut(len);
             let (f0, f1) = f.split_at_mut(len);
             let (h0, h1) = hh.split_at_mut(len);
-            rows.push((a, d0, e0, r0, f0, h0));
-            (dx, dy, r2, f, hh) = (d1, e1, r1, f1, h1);
+            let (w0, w1) = ww.split_at_mut(len);
+            rows.push((a, d0, e0, r0, f0, h0, w0));
+            (dx, dy, r2, f, hh, ww) = (d1, e1, r1, f1, h1, w1);
         }
-        rows.par_iter_mut().with_min_len(256).for_each(|(a, dx, dy, r2, f, hh)| {
+        rows.par_iter_mut().with_min_len(256).for_each(|(a, dx, dy, r2, f, hh, ww)| {
             let a = *a;
             for (k, &b) in nl.neighbours(a).iter().enumerate() {
                 let b = b as usize;
@@ -56,7 +60,7 @@ impl Pairs {
                 dy[k] = sy;
                 r2[k] = rr;
                 hh[k] = hab;
-                f[k] = kernel::grad_factor(rr.sqrt(), hab);
+                (ww[k], f[k]) = kernel::w_and_grad_factor(rr.sqrt(), hab);
             }
         });
     }

@@ -21,7 +21,7 @@ pub fn volume_fraction(c: &Ctx, a: usize, row: std::ops::Range<usize>) -> f64 {
     let mut s = p.mass[a] / p.rho0[a] * kernel::w(0.0, p.h[a]);
     for k in row {
         let b = c.nl.indices[k] as usize;
-        s += p.mass[b] / p.rho0[b] * kernel::w(c.pairs.r2[k].sqrt(), c.pairs.h[k]);
+        s += p.mass[b] / p.rho0[b] * c.pairs.w[k];
     }
     s
 }

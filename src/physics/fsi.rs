@@ -106,7 +106,7 @@ pub fn volume_fraction_ratio(c: &Ctx, theta0: f64, a: usize, row: std::ops::Rang
     for k in row {
         let b = c.nl.indices[k] as usize;
         if super::interacts(p, a, b) {
-            s += p.mass[b] / p.rho0[b] * kernel::w(c.pairs.r2[k].sqrt(), c.pairs.h[k]);
+            s += p.mass[b] / p.rho0[b] * c.pairs.w[k];
         }
     }
     s / theta0

@@ -50,7 +50,7 @@ pub fn shift(c: &Ctx, sp: &ShiftParams, fraction: f64, a: usize, row: std::ops::
         let vol = p.mass[b] / p.rho0[b];
         let wx = c.pairs.f[k] * c.pairs.dx[k];
         let wy = c.pairs.f[k] * c.pairs.dy[k];
-        let ratio = kernel::w(c.pairs.r2[k].sqrt(), c.pairs.h[k]) / w_dp;
+        let ratio = c.pairs.w[k] / w_dp;
         let clump = 1.0 + sp.clump_r * ratio.powi(sp.clump_n);
         gx += vol * clump * wx;
         gy += vol * clump * wy;

@@ -104,7 +104,7 @@ pub fn acceleration(
             continue;
         }
         let rb2 = 1.0 / (p.rho[b] * p.rho[b]);
-        let (dx, dy, f, r2, h) = (c.pairs.dx[k], c.pairs.dy[k], c.pairs.f[k], c.pairs.r2[k], c.pairs.h[k]);
+        let (dx, dy, f) = (c.pairs.dx[k], c.pairs.dy[k], c.pairs.f[k]);
         let (wx, wy) = (f * dx, f * dy);
         let (ga, gb) = (corrected(&lmat[a], wx, wy), corrected(&lmat[b], wx, wy));
         let m = p.mass[b];
@@ -115,7 +115,7 @@ pub fn acceleration(
         let (mut txx, mut txy, mut tyy) = (-pi, 0.0, -pi);
         // Artificial stress.
         if num.epsilon > 0.0 {
-            let fab = (kernel::w(r2.sqrt(), h) / w_dp).powi(num.n);
+            let fab = (c.pairs.w[k] / w_dp).powi(num.n);
             txx += fab * (art[a][0] + art[b][0]);
             txy += fab * (art[a][1] + art[b][1]);
             tyy += fab * (art[a][2] + art[b][2]);

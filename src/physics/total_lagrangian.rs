@@ -163,7 +163,7 @@ pub fn quadratic_rows(c0: &Ctx, a: usize, row: std::ops::Range<usize>) -> [f64; 
             continue;
         }
         let h = c0.pairs.h[k];
-        let w = p.mass[b] / p.rho0[b] * crate::kernel::w(c0.pairs.r2[k].sqrt(), h);
+        let w = p.mass[b] / p.rho0[b] * c0.pairs.w[k];
         let q = basis(-c0.pairs.dx[k], -c0.pairs.dy[k], h);
         for i in 0..5 {
             for j in 0..5 {
@@ -249,7 +249,7 @@ pub fn quadratic_weights(c0: &Ctx, rows: &[[f64; 10]], out: &mut Vec<[f64; 4]>) 
 fn pair_weights(c0: &Ctx, rows: &[[f64; 10]], a: usize, b: usize, k: usize) -> ([f64; 2], [f64; 2]) {
     let p = c0.p;
     let h = c0.pairs.h[k];
-    let w = crate::kernel::w(c0.pairs.r2[k].sqrt(), h) / h;
+    let w = c0.pairs.w[k] / h;
     let (dx, dy) = (c0.pairs.dx[k], c0.pairs.dy[k]);
     let qab = basis(-dx, -dy, h);
     let qba = basis(dx, dy, h);
