@@ -222,8 +222,12 @@ impl Simulation {
     /// One step of at most `dt_max`.
     pub fn step_once(&mut self, dt: f64) -> Result<StepReport, StepError> {
         // The shift is scaled when the solids' elastic waves, not the fluid, set the step.
-        let lim = self.limits();
-        let shift_fraction = (lim.elastic / lim.fluid()).min(1.0);
+        let shift_fraction = if self.particles.kind.contains(&(Kind::Solid as u32)) {
+            let lim = self.limits();
+            (lim.elastic / lim.fluid()).min(1.0)
+        } else {
+            1.0
+        };
         let r = self.stepper.advance(&mut self.particles, self.t, dt, shift_fraction, self.step)?;
         self.step += 1;
         self.t += dt;
