@@ -1,4 +1,5 @@
-//! `sphfsi bench`: fixed benchmark cases run for a fixed number of steps,
+//! `sphfsi bench`: fixed benchmark cases (Taylor–Green at n × n, and any case
+//! files given) run for a fixed number of steps from their initial state,
 //! per pressure solver and thread count; prints particle-steps per second,
 //! pressure iterations per step and the time per phase (from the `tracing`
 //! spans), and writes them as CSV. Speed is measured here, never in tests.
@@ -60,6 +61,8 @@ fn peak_rss() -> u64 {
 
 pub struct BenchOptions<'a> {
     pub sizes: &'a [usize],
+    /// Case files benchmarked after the Taylor–Green sizes (`case_index` in the CSV: 1, 2, …; 0 is Taylor–Green).
+    pub cases: &'a [std::path::PathBuf],
     pub solvers: &'a [SolverKind],
     pub threads: &'a [usize],
     pub steps: u64,
@@ -70,6 +73,7 @@ pub fn bench(opts: &BenchOptions, phases: &PhaseTable) -> anyhow::Result<()> {
     let mut csv = CsvWriter::create(
         opts.csv,
         &[
+            "case_index",
             "particles",
             "solver_index",
             "threads",
@@ -80,16 +84,24 @@ pub fn bench(opts: &BenchOptions, phases: &PhaseTable) -> anyhow::Result<()> {
         ],
     )?;
     println!(
-        "{:>9} {:>7} {:>7} {:>14} {:>10}   time per phase (µs/step)",
-        "particles", "solver", "threads", "particle-st/s", "iter/step"
+        "{:>24} {:>9} {:>7} {:>7} {:>14} {:>10}   time per phase (µs/step)",
+        "case", "particles", "solver", "threads", "particle-st/s", "iter/step"
     );
+    let mut runs: Vec<(usize, String, String, String)> = Vec::new(); // (case index, label, file, source)
     for &n in opts.sizes {
+        runs.push((0, format!("taylor_green {n}x{n}"), "<bench>".into(), taylor_green(n)));
+    }
+    for (ci, path) in opts.cases.iter().enumerate() {
+        let src = std::fs::read_to_string(path).with_context(|| format!("cannot read {}", path.display()))?;
+        let label = path.file_stem().map_or_else(|| path.display().to_string(), |s| s.to_string_lossy().into_owned());
+        runs.push((ci + 1, label, path.display().to_string(), src));
+    }
+    for (case_index, label, file, src) in &runs {
         for (si, &solver) in opts.solvers.iter().enumerate() {
             for &threads in opts.threads {
                 let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build()?;
-                let src = taylor_green(n);
-                let case = crate::case::parse(&src, "<bench>")?;
-                let mut sim = Simulation::new(case, "<bench>", &src)?;
+                let case = crate::case::parse(src, file)?;
+                let mut sim = Simulation::new(case, file, src)?;
                 sim.set_solver(solver).map_err(anyhow::Error::msg)?;
                 let np = sim.particles.len();
                 // One warm-up step (allocations, first neighbour search), then the timed steps.
@@ -118,8 +130,20 @@ pub fn bench(opts: &BenchOptions, phases: &PhaseTable) -> anyhow::Result<()> {
                     .collect::<Vec<_>>()
                     .join(", ");
                 let mem = peak_rss() as f64 / np as f64;
-                println!("{np:>9} {:>7} {threads:>7} {rate:>14.3e} {iters:>10.1}   {per}", sim.stepper.solver.name());
-                csv.row(&[np as f64, si as f64, threads as f64, opts.steps as f64, rate, iters, mem])?;
+                println!(
+                    "{label:>24} {np:>9} {:>7} {threads:>7} {rate:>14.3e} {iters:>10.1}   {per}",
+                    sim.stepper.solver.name()
+                );
+                csv.row(&[
+                    *case_index as f64,
+                    np as f64,
+                    si as f64,
+                    threads as f64,
+                    opts.steps as f64,
+                    rate,
+                    iters,
+                    mem,
+                ])?;
             }
         }
     }

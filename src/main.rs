@@ -69,11 +69,14 @@ enum Command {
         #[arg(long)]
         threads: Option<usize>,
     },
-    /// Benchmark: Taylor–Green at given sizes, per pressure solver and thread count; prints particle-steps/s.
+    /// Benchmark: Taylor–Green at given sizes (and case files), per pressure solver and thread count; prints particle-steps/s.
     Bench {
-        /// Particles per side (n × n particles).
-        #[arg(long, value_delimiter = ',', default_value = "50,100,200")]
-        sizes: Vec<usize>,
+        /// Particles per side of the Taylor–Green case (n × n particles) [default: 50,100,200, none with --cases].
+        #[arg(long, value_delimiter = ',')]
+        sizes: Option<Vec<usize>>,
+        /// Case files to benchmark as well, from their initial state (e.g. cases/pulsatile_channel.toml).
+        #[arg(long, value_delimiter = ',')]
+        cases: Vec<PathBuf>,
         #[arg(long, value_enum, value_delimiter = ',', default_value = "jacobi,cg,wcsph")]
         pressure: Vec<SolverKind>,
         #[arg(long, value_delimiter = ',', default_value = "1,2")]
@@ -113,9 +116,16 @@ fn main() -> ExitCode {
             finish(resume(&out, &opts), quiet, &table)
         }
         Command::Inspect { checkpoint } => inspect(&checkpoint),
-        Command::Bench { sizes, pressure, threads, steps, csv } => {
-            let opts =
-                sphfsi::bench::BenchOptions { sizes: &sizes, solvers: &pressure, threads: &threads, steps, csv: &csv };
+        Command::Bench { sizes, cases, pressure, threads, steps, csv } => {
+            let sizes = sizes.unwrap_or_else(|| if cases.is_empty() { vec![50, 100, 200] } else { Vec::new() });
+            let opts = sphfsi::bench::BenchOptions {
+                sizes: &sizes,
+                cases: &cases,
+                solvers: &pressure,
+                threads: &threads,
+                steps,
+                csv: &csv,
+            };
             match sphfsi::bench::bench(&opts, &table) {
                 Ok(()) => ExitCode::SUCCESS,
                 Err(e) => {
