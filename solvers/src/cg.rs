@@ -218,36 +218,170 @@ fn check_row(problem: &PressureProblem, a: usize) -> Result<f64, SolveError> {
     Ok(diag)
 }
 
-/// Assembles S = diag(m)·A and b = m ∘ rhs over the kept unknowns, symmetrised
-/// by averaging: S_ab = −(m_a B_ab + m_b B_ba)/2 and S_aa = Σ_b (−S_ab) plus
-/// m_a Σ B_ab over the eliminated neighbours (for exactly symmetric input this
-/// is S_aa = m_a Σ_b B_ab up to round-off). Self entries B_aa are dropped: they
-/// do not act in Σ_b B_ab (P_a − P_b).
-fn assemble(problem: &PressureProblem) -> Result<System, SolveError> {
-    problem.check()?;
-    let op = &problem.op;
-    let n = op.n();
-    if op.offsets.windows(2).any(|w| w[0] > w[1]) || op.offsets.last().is_some_and(|&e| e as usize > op.indices.len()) {
-        return Err(SolveError::Malformed("offsets are not a non-decreasing row index into indices".into()));
-    }
+/// S over the kept unknowns in CSR form, with 1/S_ii and the largest relative asymmetry.
+struct Csr {
+    row_ptr: Vec<u32>,
+    col_idx: Vec<u32>,
+    val: Vec<f64>,
+    inv_diag: Vec<f64>,
+    asymmetry: f64,
+}
 
-    // Pass 1: validate the rows that will be read, find the kept unknowns.
-    let diag: Vec<Result<f64, SolveError>> = (0..n)
-        .into_par_iter()
-        .with_min_len(BLOCK)
-        .map(|a| if problem.dirichlet[a] { Ok(0.0) } else { check_row(problem, a) })
-        .collect();
-    let mut unknown_of = vec![u32::MAX; n];
-    let mut rows = Vec::new();
-    for (a, d) in diag.into_iter().enumerate() {
-        if d? > 0.0 {
-            unknown_of[a] = rows.len() as u32;
-            rows.push(a);
+/// The checks every assembly ends with: a finite positive diagonal and finite
+/// entries in each row, and (debug builds) the symmetry tolerance.
+fn check_assembled(
+    rows: &[usize],
+    rows_ok: impl Iterator<Item = bool>,
+    asymmetry: f64,
+    worst: (usize, usize),
+) -> Result<(), SolveError> {
+    for (i, ok) in rows_ok.enumerate() {
+        if !ok {
+            return Err(SolveError::NonFinite { row: rows[i], iterations: 0 });
         }
     }
-    let singular = problem.is_singular();
-    let nu = rows.len();
+    if cfg!(debug_assertions) && asymmetry > SYMMETRY_TOLERANCE {
+        return Err(SolveError::Malformed(format!(
+            "m_a B_ab is not symmetric: relative asymmetry {asymmetry:e} between rows {} and {} (debug check)",
+            worst.0, worst.1
+        )));
+    }
+    Ok(())
+}
 
+/// One-pass assembly for the usual SPH input: every row strictly increasing
+/// in column and the mirror of every entry between kept unknowns present (a
+/// neighbour list's pattern is symmetric). The mirror value comes from a
+/// binary search in the other row; no per-row allocation. It forms the same
+/// sums in the same order as [`general_rows`], so S is bit for bit the same.
+/// `None` when the input is not of that form.
+fn symmetric_rows(problem: &PressureProblem, rows: &[usize], unknown_of: &[u32]) -> Result<Option<Csr>, SolveError> {
+    let op = &problem.op;
+    let nu = rows.len();
+    let lens: Vec<Option<u32>> = rows
+        .par_iter()
+        .with_min_len(BLOCK / 4)
+        .map(|&a| {
+            let mut len = 1u32;
+            let mut last: Option<u32> = None;
+            for k in op.row(a) {
+                let b = op.indices[k];
+                if last.is_some_and(|l| b <= l) {
+                    return None;
+                }
+                last = Some(b);
+                if b as usize != a && unknown_of[b as usize] != u32::MAX {
+                    len += 1;
+                }
+            }
+            Some(len)
+        })
+        .collect();
+    let mut row_ptr = Vec::with_capacity(nu + 1);
+    row_ptr.push(0u32);
+    let mut total = 0u64;
+    for l in &lens {
+        let Some(l) = l else { return Ok(None) };
+        total += u64::from(*l);
+        if total > u64::from(u32::MAX) {
+            return Err(SolveError::Malformed(format!("{total} matrix entries exceed the u32 index range")));
+        }
+        row_ptr.push(total as u32);
+    }
+    let nnz = total as usize;
+    let mut col_idx = vec![0u32; nnz];
+    let mut val = vec![0.0f64; nnz];
+    let mut slices: Vec<(usize, &mut [u32], &mut [f64])> = Vec::with_capacity(nu);
+    let (mut ci, mut vi) = (&mut col_idx[..], &mut val[..]);
+    for i in 0..nu {
+        let len = (row_ptr[i + 1] - row_ptr[i]) as usize;
+        let (c0, c1) = ci.split_at_mut(len);
+        let (v0, v1) = vi.split_at_mut(len);
+        slices.push((i, c0, v0));
+        (ci, vi) = (c1, v1);
+    }
+    // Per row: the diagonal, the largest asymmetry (value, column), whether every mirror was found.
+    let res: Vec<(f64, (f64, usize), bool)> = slices
+        .par_iter_mut()
+        .with_min_len(BLOCK / 4)
+        .map(|(i, cols, vals)| {
+            let i = *i;
+            let a = rows[i];
+            let m = problem.weight[a];
+            let (mut q, mut sum, mut eliminated) = (0usize, 0.0, 0.0);
+            let mut asym = (0.0f64, 0usize);
+            let mut diag_at = None;
+            for k in op.row(a) {
+                let b = op.indices[k] as usize;
+                if b == a {
+                    continue;
+                }
+                let vr = m * op.coeff[k];
+                let j = unknown_of[b];
+                if j == u32::MAX {
+                    eliminated += vr;
+                    continue;
+                }
+                let j = j as usize;
+                let rb = op.row(b);
+                let vt = match op.indices[rb.clone()].binary_search(&(a as u32)) {
+                    Ok(o) => problem.weight[b] * op.coeff[rb.start + o],
+                    Err(_) => return (0.0, asym, false),
+                };
+                let big = vr.max(vt);
+                if big > 0.0 {
+                    let rel = (vr - vt).abs() / big;
+                    if rel > asym.0 {
+                        asym = (rel, j);
+                    }
+                }
+                if diag_at.is_none() && j > i {
+                    diag_at = Some(q);
+                    cols[q] = i as u32;
+                    vals[q] = 0.0;
+                    q += 1;
+                }
+                let w = 0.5 * (vr + vt);
+                sum += w;
+                cols[q] = j as u32;
+                vals[q] = -w;
+                q += 1;
+            }
+            let at = diag_at.unwrap_or_else(|| {
+                cols[q] = i as u32;
+                vals[q] = 0.0;
+                q
+            });
+            let diag = sum + eliminated;
+            vals[at] = diag;
+            (diag, asym, true)
+        })
+        .collect();
+    if res.iter().any(|r| !r.2) {
+        return Ok(None);
+    }
+    let mut asymmetry = 0.0;
+    let mut worst = (0, 0);
+    for (i, r) in res.iter().enumerate() {
+        if r.1.0 > asymmetry {
+            asymmetry = r.1.0;
+            worst = (rows[i], rows[r.1.1]);
+        }
+    }
+    let ok = res.iter().enumerate().map(|(i, r)| {
+        let row = &val[row_ptr[i] as usize..row_ptr[i + 1] as usize];
+        r.0.is_finite() && r.0 > 0.0 && row.iter().all(|v| v.is_finite())
+    });
+    check_assembled(rows, ok, asymmetry, worst)?;
+    let inv_diag = res.iter().map(|r| 1.0 / r.0).collect();
+    Ok(Some(Csr { row_ptr, col_idx, val, inv_diag, asymmetry }))
+}
+
+/// The general assembly: rows in any column order, with duplicates, and
+/// patterns that are not symmetric (a missing mirror entry counts as zero).
+fn general_rows(problem: &PressureProblem, rows: &[usize], unknown_of: &[u32]) -> Result<Csr, SolveError> {
+    let op = &problem.op;
+    let nu = rows.len();
     // Pass 2 (gather per unknown): the m-scaled row R_i, sorted by column with
     // duplicates summed, and the couplings to eliminated unknowns.
     let half_rows: Vec<(Vec<(usize, f64)>, f64)> = rows
@@ -371,16 +505,9 @@ fn assemble(problem: &PressureProblem) -> Result<System, SolveError> {
             asymmetry = s.asym.0;
             worst = (rows[i], rows[s.asym.1]);
         }
-        if !(s.diag.is_finite() && s.diag > 0.0) || s.vals.iter().any(|v| !v.is_finite()) {
-            return Err(SolveError::NonFinite { row: rows[i], iterations: 0 });
-        }
     }
-    if cfg!(debug_assertions) && asymmetry > SYMMETRY_TOLERANCE {
-        return Err(SolveError::Malformed(format!(
-            "m_a B_ab is not symmetric: relative asymmetry {asymmetry:e} between rows {} and {} (debug check)",
-            worst.0, worst.1
-        )));
-    }
+    let ok = sym_rows.iter().map(|s| s.diag.is_finite() && s.diag > 0.0 && s.vals.iter().all(|v| v.is_finite()));
+    check_assembled(rows, ok, asymmetry, worst)?;
 
     let nnz: usize = sym_rows.iter().map(|s| s.cols.len()).sum();
     if u32::try_from(nnz).is_err() {
@@ -397,6 +524,43 @@ fn assemble(problem: &PressureProblem) -> Result<System, SolveError> {
         row_ptr.push(col_idx.len() as u32);
         inv_diag.push(1.0 / s.diag);
     }
+    Ok(Csr { row_ptr, col_idx, val, inv_diag, asymmetry })
+}
+
+/// Assembles S = diag(m)·A and b = m ∘ rhs over the kept unknowns, symmetrised
+/// by averaging: S_ab = −(m_a B_ab + m_b B_ba)/2 and S_aa = Σ_b (−S_ab) plus
+/// m_a Σ B_ab over the eliminated neighbours (for exactly symmetric input this
+/// is S_aa = m_a Σ_b B_ab up to round-off). Self entries B_aa are dropped: they
+/// do not act in Σ_b B_ab (P_a − P_b).
+fn assemble(problem: &PressureProblem) -> Result<System, SolveError> {
+    problem.check()?;
+    let op = &problem.op;
+    let n = op.n();
+    if op.offsets.windows(2).any(|w| w[0] > w[1]) || op.offsets.last().is_some_and(|&e| e as usize > op.indices.len()) {
+        return Err(SolveError::Malformed("offsets are not a non-decreasing row index into indices".into()));
+    }
+
+    // Pass 1: validate the rows that will be read, find the kept unknowns.
+    let diag: Vec<Result<f64, SolveError>> = (0..n)
+        .into_par_iter()
+        .with_min_len(BLOCK)
+        .map(|a| if problem.dirichlet[a] { Ok(0.0) } else { check_row(problem, a) })
+        .collect();
+    let mut unknown_of = vec![u32::MAX; n];
+    let mut rows = Vec::new();
+    for (a, d) in diag.into_iter().enumerate() {
+        if d? > 0.0 {
+            unknown_of[a] = rows.len() as u32;
+            rows.push(a);
+        }
+    }
+    let singular = problem.is_singular();
+    let nu = rows.len();
+
+    let Csr { row_ptr, col_idx, val, inv_diag, asymmetry } = match symmetric_rows(problem, &rows, &unknown_of)? {
+        Some(csr) => csr,
+        None => general_rows(problem, &rows, &unknown_of)?,
+    };
     let mat = SparseRowMat::new(SymbolicSparseRowMat::new_checked(nu, nu, row_ptr, None, col_idx), val);
 
     // b = m ∘ rhs, projected onto the range (Σ b = 0) in the singular case.
