@@ -24,5 +24,6 @@ pub mod sim;
 pub mod step;
 pub mod timestep;
 pub mod timing;
+pub mod verlet;
 
 pub use sim::Simulation;

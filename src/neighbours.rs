@@ -223,7 +223,12 @@ impl NeighbourList {
 /// The pair test, shared by the cell search and the brute force so that both
 /// evaluate exactly the same expression (`a` is the particle whose row is built).
 #[inline]
-fn is_pair(domain: &Domain, kappa: f64, (xa, ya, ha): (f64, f64, f64), (xb, yb, hb): (f64, f64, f64)) -> bool {
+pub(crate) fn is_pair(
+    domain: &Domain,
+    kappa: f64,
+    (xa, ya, ha): (f64, f64, f64),
+    (xb, yb, hb): (f64, f64, f64),
+) -> bool {
     let dx = domain.min_image(0, xa - xb);
     let dy = domain.min_image(1, ya - yb);
     let rc = kappa * (0.5 * ha + 0.5 * hb);

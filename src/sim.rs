@@ -110,6 +110,7 @@ impl Simulation {
             },
             open: build::open_boundaries(&case),
             density_relaxation: case.pressure.density_relaxation,
+            neighbour_skin: case.particles.neighbour_skin,
         };
         let solver = make_solver(&case, case.pressure.solver)
             .map_err(|m| SetupError::Solver { file: file.to_string(), message: m })?;

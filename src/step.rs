@@ -18,6 +18,7 @@ use crate::physics::{
     Ctx, continuity, density_diffusion, density_relaxation, elastic_stress, fsi, poisson, pressure_gradient, shifting,
     total_lagrangian, viscous,
 };
+use crate::verlet::VerletList;
 use rayon::prelude::*;
 use sphfsi_solvers::{PoissonOperator, PressureProblem, PressureSolver, SolveError, SolveStats};
 
@@ -38,6 +39,8 @@ pub struct StepSettings {
     pub open: OpenBoundaries,
     /// α of the projection's density relaxation (`physics::density_relaxation`).
     pub density_relaxation: f64,
+    /// Skin of the neighbour list as a fraction of the support (`verlet`; 0: off).
+    pub neighbour_skin: f64,
 }
 
 /// Per-step scratch arrays (rebuilt each step; not state).
@@ -118,6 +121,8 @@ pub struct Stepper {
     pub settings: StepSettings,
     pub solver: Box<dyn PressureSolver>,
     search: NeighbourSearch,
+    /// The per-step list, with the skin of `settings.neighbour_skin` (verlet.rs).
+    pub verlet: VerletList,
     nl: NeighbourList,
     pairs: Pairs,
     reference: Reference,
@@ -142,6 +147,7 @@ fn check_finite(
 impl Stepper {
     pub fn new(settings: StepSettings, solver: Box<dyn PressureSolver>) -> Self {
         Stepper {
+            verlet: VerletList::new(settings.neighbour_skin),
             settings,
             solver,
             search: NeighbourSearch::new(),
@@ -180,6 +186,7 @@ impl Stepper {
             open.classify(p);
             if (sort_step || se == 0) && open.update_particles(p, t) {
                 self.reference.valid = false;
+                self.verlet.invalidate();
             }
             self.s.inlet_shape = open.inlet_shape(p);
             open.impose(p, t, &self.s.inlet_shape);
@@ -197,10 +204,14 @@ impl Stepper {
                     .map_err(|source| StepError::Neighbours { step, source })?;
                 p.permute(&perm);
                 self.reference.valid = false;
+                self.verlet.invalidate();
             }
-            self.search
+            self.verlet
                 .build(&p.x, &p.y, &p.h, kernel::SUPPORT, &domain, &mut self.nl)
                 .map_err(|source| StepError::Neighbours { step, source })?;
+        }
+        {
+            let _g = tracing::info_span!("pair_geometry").entered();
             self.pairs.compute(&self.nl, &p.x, &p.y, &p.h, &domain);
         }
         let tl =

@@ -77,6 +77,14 @@ fn negative_elastic_courant_number() {
 }
 
 #[test]
+fn neighbour_skin_out_of_range() {
+    let src = GOOD.replace("dx = 2.5e-5", "dx = 2.5e-5\nneighbour_skin = 1.5");
+    let e = error_of(&src);
+    assert!(e.starts_with("bad.toml") && e.contains("`particles.neighbour_skin`"), "{e}");
+    assert!(e.contains("expected a fraction of the kernel support in [0, 1]"), "{e}");
+}
+
+#[test]
 fn zero_spacing() {
     let e = error_of(&GOOD.replace("dx = 2.5e-5", "dx = 0.0"));
     assert!(e.contains("`particles.dx`") && e.contains("expected a positive number"), "{e}");

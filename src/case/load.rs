@@ -152,6 +152,14 @@ impl Validator<'_> {
         let dx = case.particles.dx;
         self.positive(top("particles"), "dx", dx, "m")?;
         self.positive(top("particles"), "h_over_dx", case.particles.h_over_dx, "h/Δx")?;
+        let skin = case.particles.neighbour_skin;
+        if !(skin.is_finite() && (0.0..=1.0).contains(&skin)) {
+            return Err(self.err(
+                top("particles"),
+                "neighbour_skin",
+                format!("is {skin}; expected a fraction of the kernel support in [0, 1] (0: off)"),
+            ));
+        }
         let h = dx * case.particles.h_over_dx;
         if case.fluid.is_empty() && case.solid.is_empty() {
             return Err(self.err(

@@ -83,6 +83,10 @@ pub struct ParticleSpec {
     /// Smoothing length over spacing, h/Δx.
     #[serde(default = "one")]
     pub h_over_dx: f64,
+    /// Skin of the neighbour list, as a fraction of the kernel support (0: a
+    /// fresh search every step). Only speed depends on it, never the results.
+    #[serde(default)]
+    pub neighbour_skin: f64,
 }
 
 fn one() -> f64 {

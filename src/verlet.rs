@@ -1,0 +1,189 @@
+//! A neighbour list with a skin (Verlet 1967): the cell search finds the
+//! candidate pairs within κ(1 + s)·h_ab once, and every step keeps those
+//! within κ·h_ab by the cell search's own pair test, until some particle has
+//! moved more than 0.45·κ·s·h_min from where the candidates were found (then
+//! any pair now within κ·h_ab was within κ(1 + s)·h_ab then: |Δr_ab| ≤ 0.9·κ·s·h_min).
+//!
+//! The kept rows are in ascending index order and pass the same test as a
+//! fresh search, so the list is bit for bit the one `NeighbourSearch::build`
+//! gives: results do not depend on when the candidates were last rebuilt, and
+//! restarts stay exact. It pays where particles move little per step (a stiff
+//! wall's elastic step of ~1 µs against the fluid's ~1 ms: candidates last
+//! thousands of steps, or until the next re-sort).
+
+use crate::neighbours::{Domain, NeighbourError, NeighbourList, NeighbourSearch, is_pair};
+use rayon::prelude::*;
+
+/// Rows per filter task (fixed: the split never depends on the thread count).
+const CHUNK_ROWS: usize = 512;
+
+/// Fraction of the skin a particle may move before the candidates are rebuilt.
+const MOVE_FRACTION: f64 = 0.45;
+
+#[derive(Default)]
+pub struct VerletList {
+    /// s: the skin as a fraction of the support radius (0: a fresh search every step).
+    pub skin: f64,
+    search: NeighbourSearch,
+    candidates: NeighbourList,
+    x_ref: Vec<f64>,
+    y_ref: Vec<f64>,
+    h_ref: Vec<f64>,
+    valid: bool,
+    chunks: Vec<Vec<u32>>,
+    /// Candidate searches done and reused (filter only).
+    pub builds: u64,
+    pub reuses: u64,
+}
+
+impl VerletList {
+    pub fn new(skin: f64) -> Self {
+        VerletList { skin, ..Default::default() }
+    }
+
+    /// Forget the candidates (the particles were re-ordered, added or removed).
+    pub fn invalidate(&mut self) {
+        self.valid = false;
+    }
+
+    /// The pairs with |min-image(x_a − x_b)| < κ (h_a + h_b)/2, as `NeighbourSearch::build`.
+    pub fn build(
+        &mut self,
+        x: &[f64],
+        y: &[f64],
+        h: &[f64],
+        kappa: f64,
+        domain: &Domain,
+        out: &mut NeighbourList,
+    ) -> Result<(), NeighbourError> {
+        if self.skin <= 0.0 {
+            return self.search.build(x, y, h, kappa, domain, out);
+        }
+        if !self.reusable(x, y, h, kappa, domain) {
+            match self.search.build(x, y, h, kappa * (1.0 + self.skin), domain, &mut self.candidates) {
+                Ok(()) => {}
+                // A period too short for the wider support: search without a skin.
+                Err(NeighbourError::PeriodTooShort { .. }) => {
+                    self.valid = false;
+                    return self.search.build(x, y, h, kappa, domain, out);
+                }
+                Err(e) => {
+                    self.valid = false;
+                    out.offsets.clear();
+                    out.offsets.push(0);
+                    out.indices.clear();
+                    return Err(e);
+                }
+            }
+            for (dst, src) in [(&mut self.x_ref, x), (&mut self.y_ref, y), (&mut self.h_ref, h)] {
+                dst.clear();
+                dst.extend_from_slice(src);
+            }
+            self.valid = true;
+            self.builds += 1;
+        } else {
+            self.reuses += 1;
+        }
+        self.filter(x, y, h, kappa, domain, out);
+        Ok(())
+    }
+
+    fn reusable(&self, x: &[f64], y: &[f64], h: &[f64], kappa: f64, domain: &Domain) -> bool {
+        if !self.valid || self.x_ref.len() != x.len() || self.h_ref[..] != *h {
+            return false;
+        }
+        let h_min = h.iter().copied().filter(|&v| v > 0.0).fold(f64::INFINITY, f64::min);
+        let limit = MOVE_FRACTION * kappa * self.skin * h_min;
+        let limit2 = limit * limit;
+        (0..x.len()).into_par_iter().with_min_len(4096).all(|i| {
+            let dx = domain.min_image(0, x[i] - self.x_ref[i]);
+            let dy = domain.min_image(1, y[i] - self.y_ref[i]);
+            dx * dx + dy * dy <= limit2
+        })
+    }
+
+    /// Keeps the candidates that pass the exact pair test, rows in order.
+    fn filter(&mut self, x: &[f64], y: &[f64], h: &[f64], kappa: f64, domain: &Domain, out: &mut NeighbourList) {
+        let n = x.len();
+        let cand = &self.candidates;
+        out.offsets.clear();
+        out.offsets.resize(n + 1, 0);
+        self.chunks.resize_with(n.div_ceil(CHUNK_ROWS), Vec::new);
+        out.offsets[1..].par_chunks_mut(CHUNK_ROWS).zip(self.chunks.par_iter_mut()).enumerate().for_each(
+            |(c, (counts, buf))| {
+                buf.clear();
+                for (k, count) in counts.iter_mut().enumerate() {
+                    let a = c * CHUNK_ROWS + k;
+                    let start = buf.len();
+                    let me = (x[a], y[a], h[a]);
+                    for &b in cand.neighbours(a) {
+                        let j = b as usize;
+                        if is_pair(domain, kappa, me, (x[j], y[j], h[j])) {
+                            buf.push(b);
+                        }
+                    }
+                    *count = (buf.len() - start) as u32;
+                }
+            },
+        );
+        let mut total = 0u32;
+        for o in &mut out.offsets[1..] {
+            total += *o;
+            *o = total;
+        }
+        out.indices.clear();
+        out.indices.reserve(total as usize);
+        for c in &self.chunks {
+            out.indices.extend_from_slice(c);
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn lattice(n: usize, seed: u64) -> (Vec<f64>, Vec<f64>, Vec<f64>) {
+        let mut s = seed;
+        let mut rnd = || {
+            s = s.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+            (s >> 11) as f64 / (1u64 << 53) as f64 - 0.5
+        };
+        let (mut x, mut y, mut h) = (Vec::new(), Vec::new(), Vec::new());
+        for i in 0..n {
+            for j in 0..n {
+                x.push((i as f64 + 0.5 + 0.2 * rnd()) / n as f64);
+                y.push((j as f64 + 0.5 + 0.2 * rnd()) / n as f64);
+                // Two smoothing lengths, as a fluid beside a finer solid.
+                h.push(if j < n / 3 { 0.5 / n as f64 } else { 1.2 / n as f64 });
+            }
+        }
+        (x, y, h)
+    }
+
+    /// Over steps of small random motion (periodic in x), the filtered list is
+    /// the fresh search's, entry for entry, while the candidates are reused,
+    /// and after they are rebuilt.
+    #[test]
+    fn filtered_list_equals_a_fresh_search() {
+        let (mut x, mut y, h) = lattice(30, 3);
+        let domain = Domain { periodic: [Some((0.0, 1.0)), None] };
+        let mut verlet = VerletList::new(0.1);
+        let mut fresh = NeighbourSearch::new();
+        let (mut a, mut b) = (NeighbourList::default(), NeighbourList::default());
+        let mut s = 7u64;
+        for step in 0..60 {
+            verlet.build(&x, &y, &h, 3.0, &domain, &mut a).unwrap();
+            fresh.build(&x, &y, &h, 3.0, &domain, &mut b).unwrap();
+            assert_eq!(a.offsets, b.offsets, "step {step}");
+            assert_eq!(a.indices, b.indices, "step {step}");
+            for (xi, yi) in x.iter_mut().zip(y.iter_mut()) {
+                s = s.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+                let r = (s >> 11) as f64 / (1u64 << 53) as f64 - 0.5;
+                *xi = domain.wrap(0, *xi + 2e-4 * r);
+                *yi += 2e-4 * (r + 0.5);
+            }
+        }
+        assert!(verlet.builds >= 2 && verlet.reuses >= 20, "builds {} reuses {}", verlet.builds, verlet.reuses);
+    }
+}
