@@ -4,7 +4,7 @@
 Usage: plot_velocity.py RUN_DIR [--times T1,T2,...] [--stations N | --x X1,X2,...]
                         [--out DIR] [--kind fluid|solid|wall|all]
 For each time (nearest frame of the .pvd; default four frames evenly spread over the series)
-it writes vectors_t{t:.4f}.png (quiver coloured by speed, walls as grey dots) and
+it writes vectors_t{t:.4f}.png (quiver coloured by speed, rigid walls light and elastic solids dark grey dots) and
 profiles_t{t:.4f}.png (u(y) at stations x_k drawn as x = x_k + s*u, one scale s for all plotted
 times), plus pulse_phases.png (2 x 4) for four times, into --out (default RUN_DIR/plots).
 A profile takes the particles within half a spacing (estimated from the data) of x_k; the
@@ -147,7 +147,8 @@ def station_profiles(fr, sel, stations, dx):
 
 def draw_vectors(ax, fig, a, j):
     (t, fr), sel = a.data[j], a.sels[j]
-    ax.scatter(*fr["xy"][(fr["kind"] == 1) & ~sel].T, s=3, c="0.6", lw=0)
+    ax.scatter(*fr["xy"][(fr["kind"] == 1) & ~sel].T, s=3, c="0.6", lw=0)  # rigid walls
+    ax.scatter(*fr["xy"][(fr["kind"] == 2) & ~sel].T, s=2, c="0.35", lw=0)  # elastic solids
     step = max(1, int(sel.sum()) // 4000)  # thin very large sets to ~4000 arrows
     xy, v = fr["xy"][sel][::step], fr["vel"][sel][::step]
     sp = np.hypot(v[:, 0], v[:, 1])
@@ -166,6 +167,7 @@ def draw_vectors(ax, fig, a, j):
 def draw_profiles(ax, fig, a, j):
     t, fr = a.data[j]
     ax.scatter(*fr["xy"][fr["kind"] == 1].T, s=2, c="0.8", lw=0)
+    ax.scatter(*fr["xy"][fr["kind"] == 2].T, s=1, c="0.55", lw=0)
     for xk, y, u in a.profs[j]:
         ax.axvline(xk, color="0.5", lw=0.8)
         ax.plot(xk + a.scale * u, y, "-o", ms=2, lw=1.2, color="C0")
