@@ -144,7 +144,9 @@ def main():
             idx = np.digitize(xb, edges) - 1
             q = np.array([pb[idx == k].mean() if np.any(idx == k) else np.nan for k in range(len(edges) - 1)])
             loads.append(q)
-        q = np.nanmean(np.array(loads), axis=0)
+        both = np.array(loads)
+        counts = np.isfinite(both).sum(axis=0)
+        q = np.where(counts > 0, np.nansum(both, axis=0) / np.maximum(counts, 1), np.nan)
         xc = 0.5 * (edges[:-1] + edges[1:])
         ok = np.isfinite(q)
         wb = beam_midspan(np, geo, xc[ok], q[ok]) if ok.sum() > 2 else float("nan")
