@@ -9,7 +9,8 @@ For every frame of RUN_DIR/particles.pvd it prints and writes (default RUN_DIR/w
   I = t^3/12, w = w' = 0 at the clamps), solved by finite differences under the load q(x) that the
   run computes: the mean pressure of the fluid particles within one fluid spacing of each wall's surface,
   in bins one fluid spacing wide, averaged over the two walls (the outer face is at P = 0);
-- the fluid particles beyond a wall: centres past the wall's first particle layer (interpolated in x).
+- the fluid particles beyond a wall: centres past the wall's first particle layer (interpolated in x);
+- the area (m² per unit depth) the walls' outward motion adds to the channel, over the span (CSV only).
 Material, span and thickness come from RUN_DIR/case.toml (the two [[solid]] blocks and their clamps).
 The beam estimate is quasi-static: it holds when the wall's lowest mode is fast against the load's change.
 Needs the same Python packages as plot_velocity.py (it installs them the same way).
@@ -123,7 +124,7 @@ def main():
         solid = kind == 2
         fluid = np.isin(kind, [0, 3, 4])
         inner_y = np.min(np.abs(ref[solid, 1]))
-        w, surf = {}, {}
+        w, surf, stored = {}, {}, 0.0
         for side, sgn in (("bottom", -1.0), ("top", 1.0)):
             layer = solid & (np.abs(ref[:, 1] - sgn * inner_y) < 1e-9)
             order = np.argsort(xy[layer, 0])
@@ -131,6 +132,9 @@ def main():
             surf[side] = (sx, sy, sgn)
             j = np.argmin(np.abs(ref[layer, 0] - xm))
             w[side] = sgn * fr["disp"][layer][j, 1]
+            # Area the wall's outward motion adds to the channel (trapezoids over the layer).
+            wx = sgn * fr["disp"][layer][order, 1]
+            stored += float(np.sum(0.5 * (wx[1:] + wx[:-1]) * np.diff(ref[layer, 0][order])))
         # Load: fluid within one spacing of each wall's first layer, binned in x over the span.
         loads = []
         crossed = 0
@@ -155,12 +159,12 @@ def main():
         wmean = 0.5 * (w["top"] + w["bottom"])
         ratio = wmean / wb if wb != 0 else float("nan")
         qmid = float(np.interp(xm, xc[ok], q[ok])) if ok.any() else float("nan")
-        rows.append((t, w["bottom"], w["top"], asym, wb, ratio, qmid, crossed))
+        rows.append((t, w["bottom"], w["top"], asym, wb, ratio, qmid, crossed, stored))
         print(f"{t:7.3f}  {w['bottom']:12.4e}  {w['top']:12.4e}  {asym:9.2e}  {wb:10.3e}  {ratio:9.3f}  "
               f"{qmid:11.4g}  {crossed:7d}")
     out = a.csv or os.path.join(a.run_dir, "wall_check.csv")
     with open(out, "w") as f:
-        f.write("t,w_bottom,w_top,asymmetry,w_beam,ratio,q_mid,fluid_beyond_wall\n")
+        f.write("t,w_bottom,w_top,asymmetry,w_beam,ratio,q_mid,fluid_beyond_wall,stored_area\n")
         for r in rows:
             f.write(",".join(f"{v:.6e}" if isinstance(v, float) else str(v) for v in r) + "\n")
     print(f"wrote {out}")
