@@ -104,7 +104,8 @@ def pick_frames(frames, times):
     return chosen
 
 
-def read_vtu(path):
+def read_vtu(path, extra=()):
+    """Points (xy), velocity (vel), kind, and the point arrays named in `extra` (as numpy arrays)."""
     try:
         from vtkmodules.vtkIOXML import vtkXMLUnstructuredGridReader
         from vtkmodules.util.numpy_support import vtk_to_numpy
@@ -119,11 +120,17 @@ def read_vtu(path):
     g = r.GetOutput()
     if g is None or g.GetPoints() is None:
         fail(f"{path}: no points (unreadable .vtu?)")
-    vel, kind = (g.GetPointData().GetArray(n) for n in ("velocity", "kind"))
-    if vel is None or kind is None:
-        fail(f"{path}: point array 'velocity' or 'kind' missing")
-    return {"xy": np.asarray(vtk_to_numpy(g.GetPoints().GetData())[:, :2], float),
-            "vel": np.asarray(vtk_to_numpy(vel)[:, :2], float), "kind": vtk_to_numpy(kind)}
+    names = ("velocity", "kind") + tuple(extra)
+    arrays = {n: g.GetPointData().GetArray(n) for n in names}
+    missing = [n for n, a in arrays.items() if a is None]
+    if missing:
+        fail(f"{path}: point array(s) {', '.join(repr(n) for n in missing)} missing")
+    out = {"xy": np.asarray(vtk_to_numpy(g.GetPoints().GetData())[:, :2], float),
+           "vel": np.asarray(vtk_to_numpy(arrays["velocity"])[:, :2], float),
+           "kind": vtk_to_numpy(arrays["kind"])}
+    for n in extra:
+        out[n] = vtk_to_numpy(arrays[n])
+    return out
 
 
 def spacing(xy):

@@ -29,26 +29,9 @@ def fail(msg):
 
 
 def read_frame(path):
-    try:
-        from vtkmodules.vtkIOXML import vtkXMLUnstructuredGridReader
-        from vtkmodules.util.numpy_support import vtk_to_numpy
-    except ImportError:
-        from vtk import vtkXMLUnstructuredGridReader
-        from vtk.util.numpy_support import vtk_to_numpy
-    r = vtkXMLUnstructuredGridReader()
-    r.SetFileName(path)
-    r.Update()
-    g = r.GetOutput()
-    if g is None or g.GetPoints() is None:
-        fail(f"{path}: no points (unreadable .vtu?)")
-    out = {"xy": vtk_to_numpy(g.GetPoints().GetData())[:, :2].astype(float)}
-    for name in ("pressure", "displacement", "kind", "fixed"):
-        a = g.GetPointData().GetArray(name)
-        if a is None:
-            fail(f"{path}: point array '{name}' missing")
-        out[name] = vtk_to_numpy(a)
-    out["disp"] = out.pop("displacement")[:, :2].astype(float)
-    return out
+    fr = pv.read_vtu(path, ("pressure", "displacement"))
+    fr["disp"] = fr.pop("displacement")[:, :2].astype(float)
+    return fr
 
 
 def geometry(case_path):
@@ -110,6 +93,8 @@ def main():
     geo = geometry(os.path.join(a.run_dir, "case.toml"))
     pv.ensure_deps()
     import numpy as np
+
+    pv.np = np  # plot_velocity's reader uses its module's numpy
 
     xm = 0.5 * (geo["x0"] + geo["x1"])
     edges = np.arange(geo["x0"], geo["x1"] + 0.5 * geo["dxf"], geo["dxf"])

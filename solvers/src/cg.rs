@@ -249,6 +249,18 @@ fn check_assembled(
     Ok(())
 }
 
+/// Keeps in `asym` the largest |vr − vt| / max(vr, vt) of a row and its column.
+#[inline]
+fn track_asymmetry(asym: &mut (f64, usize), vr: f64, vt: f64, j: usize) {
+    let big = vr.max(vt);
+    if big > 0.0 {
+        let rel = (vr - vt).abs() / big;
+        if rel > asym.0 {
+            *asym = (rel, j);
+        }
+    }
+}
+
 /// One-pass assembly for the usual SPH input: every row strictly increasing
 /// in column and the mirror of every entry between kept unknowns present (a
 /// neighbour list's pattern is symmetric). The mirror value comes from a
@@ -328,13 +340,7 @@ fn symmetric_rows(problem: &PressureProblem, rows: &[usize], unknown_of: &[u32])
                     Ok(o) => problem.weight[b] * op.coeff[rb.start + o],
                     Err(_) => return (0.0, asym, false),
                 };
-                let big = vr.max(vt);
-                if big > 0.0 {
-                    let rel = (vr - vt).abs() / big;
-                    if rel > asym.0 {
-                        asym = (rel, j);
-                    }
-                }
+                track_asymmetry(&mut asym, vr, vt, j);
                 if diag_at.is_none() && j > i {
                     diag_at = Some(q);
                     cols[q] = i as u32;
@@ -470,13 +476,7 @@ fn general_rows(problem: &PressureProblem, rows: &[usize], unknown_of: &[u32]) -
                 } else {
                     0.0
                 };
-                let big = vr.max(vt);
-                if big > 0.0 {
-                    let rel = (vr - vt).abs() / big;
-                    if rel > asym.0 {
-                        asym = (rel, j);
-                    }
-                }
+                track_asymmetry(&mut asym, vr, vt, j);
                 if diag_at.is_none() && j > i {
                     diag_at = Some(cols.len());
                     cols.push(i);
