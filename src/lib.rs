@@ -13,6 +13,7 @@ pub mod case;
 pub mod checkpoint;
 pub mod compare;
 pub mod kernel;
+pub mod multirate;
 pub mod neighbours;
 pub mod output;
 pub mod pairs;

@@ -37,6 +37,8 @@ pub struct Simulation {
     pub speed_hint: f64,
     /// Sum of pressure iterations over all steps.
     pub pressure_iterations: u64,
+    /// Multi-rate stepping: the cap on sub-steps per step (`u32::MAX`: none).
+    pub multirate: Option<u32>,
     pub last: StepReport,
 }
 
@@ -111,6 +113,7 @@ impl Simulation {
             open: build::open_boundaries(&case),
             density_relaxation: case.pressure.density_relaxation,
             neighbour_skin: case.particles.neighbour_skin,
+            multirate: case.time.multirate,
         };
         let solver = make_solver(&case, case.pressure.solver)
             .map_err(|m| SetupError::Solver { file: file.to_string(), message: m })?;
@@ -131,17 +134,18 @@ impl Simulation {
             fixed_dt: t.dt,
             speed_hint,
             pressure_iterations: 0,
+            multirate: t.multirate.then(|| t.max_substeps.unwrap_or(u32::MAX)),
             last: StepReport::default(),
             case,
             case_text: src.to_string(),
         };
         if let Some(dt) = sim.fixed_dt {
             let lim = sim.limits();
-            if dt > lim.min() {
+            if dt > sim.rule(&lim) {
                 return Err(case::load::dt_error(
                     file,
                     src,
-                    format!("is {dt:e} s, above the stability limit {:.4e} s ({lim})", lim.min()),
+                    format!("is {dt:e} s, above the stability limit {:.4e} s ({lim})", sim.rule(&lim)),
                 )
                 .into());
             }
@@ -159,8 +163,32 @@ impl Simulation {
 
     /// Replaces the pressure solver (CLI `--pressure`).
     pub fn set_solver(&mut self, kind: SolverKind) -> Result<(), String> {
+        if self.multirate.is_some() && kind == SolverKind::Wcsph {
+            return Err("the case sets [time] multirate = true, which needs a projection solver (jacobi or cg), \
+                        not wcsph"
+                .into());
+        }
         self.stepper.solver = make_solver(&self.case, kind)?;
         Ok(())
+    }
+
+    /// The step the limits allow: the smallest of them, or with multi-rate
+    /// stepping the fluid's own (at most `max_substeps` elastic steps).
+    pub fn rule(&self, lim: &DtLimits) -> f64 {
+        match self.multirate {
+            Some(cap) if lim.elastic.is_finite() => lim.fluid().min(cap as f64 * lim.elastic),
+            _ => lim.min(),
+        }
+    }
+
+    /// The solids' sub-steps for a step of `dt` (1 single-rate).
+    pub fn substeps(&self, dt: f64) -> u32 {
+        let elastic = self.limits().elastic;
+        if self.multirate.is_none() || !elastic.is_finite() {
+            return 1;
+        }
+        // The last step before an output is shortened; rounding must not add a sub-step.
+        ((dt / elastic) * (1.0 - 1e-12)).ceil().clamp(1.0, u32::MAX as f64) as u32
     }
 
     /// The stability limits at the current state.
@@ -196,7 +224,7 @@ impl Simulation {
         if self.fixed_dt.is_some() {
             return Ok(());
         }
-        let reference = self.limits_at(self.speed_hint).min();
+        let reference = self.rule(&self.limits_at(self.speed_hint));
         if !(reference.is_finite() && dt < COLLAPSE * reference) {
             return Ok(());
         }
@@ -217,7 +245,7 @@ impl Simulation {
 
     /// The step the rule gives now.
     pub fn next_dt(&self) -> f64 {
-        self.fixed_dt.unwrap_or_else(|| self.limits().min())
+        self.fixed_dt.unwrap_or_else(|| self.rule(&self.limits()))
     }
 
     /// One step of at most `dt_max`.
@@ -225,11 +253,12 @@ impl Simulation {
         // The shift is scaled when the solids' elastic waves, not the fluid, set the step.
         let shift_fraction = if self.particles.kind.contains(&(Kind::Solid as u32)) {
             let lim = self.limits();
-            (lim.elastic / lim.fluid()).min(1.0)
+            (self.rule(&lim) / lim.fluid()).min(1.0)
         } else {
             1.0
         };
-        let r = self.stepper.advance(&mut self.particles, self.t, dt, shift_fraction, self.step)?;
+        let substeps = self.substeps(dt);
+        let r = self.stepper.advance(&mut self.particles, self.t, dt, shift_fraction, substeps, self.step)?;
         self.step += 1;
         self.t += dt;
         self.pressure_iterations += r.pressure.iterations as u64;

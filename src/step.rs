@@ -9,6 +9,7 @@
 use crate::boundary::open::OpenBoundaries;
 use crate::boundary::periodic;
 use crate::kernel;
+use crate::multirate::{self, SubSteps};
 use crate::neighbours::{Domain, NeighbourError, NeighbourList, NeighbourSearch};
 use crate::pairs::{Pairs, gather};
 use crate::particles::{Kind, Particles};
@@ -41,6 +42,9 @@ pub struct StepSettings {
     pub density_relaxation: f64,
     /// Skin of the neighbour list as a fraction of the support (`verlet`; 0: off).
     pub neighbour_skin: f64,
+    /// Multi-rate stepping of coupled solids (`multirate`): the step is the
+    /// fluid's, the solids take `substeps` sub-steps of it.
+    pub multirate: bool,
 }
 
 /// Per-step scratch arrays (rebuilt each step; not state).
@@ -79,6 +83,8 @@ pub struct Scratch {
     theta: Vec<f64>,
     /// A fluid-shaped inlet's row shape at tⁿ (`OpenBoundaries::inlet_shape`).
     inlet_shape: Vec<f64>,
+    /// Multi-rate: the accelerations held over the solids' sub-steps.
+    held: Vec<[f64; 2]>,
 }
 
 /// The reference-configuration neighbours of total-Lagrangian solids, on
@@ -127,6 +133,7 @@ pub struct Stepper {
     pairs: Pairs,
     reference: Reference,
     s: Scratch,
+    substeps: SubSteps,
 }
 
 fn check_finite(
@@ -155,6 +162,7 @@ impl Stepper {
             pairs: Pairs::default(),
             reference: Reference::default(),
             s: Scratch::default(),
+            substeps: SubSteps::default(),
         }
     }
 
@@ -165,13 +173,15 @@ impl Stepper {
 
     /// Advances `p` from t to t + dt. `step` is the index of this step.
     /// `shift_fraction` (≤ 1) scales the shift: the elastic limit over the
-    /// fluid's own when the former binds (`shifting`), else 1.
+    /// fluid's own when the former binds (`shifting`), else 1. With
+    /// `settings.multirate`, coupled solids take `substeps` sub-steps.
     pub fn advance(
         &mut self,
         p: &mut Particles,
         t: f64,
         dt: f64,
         shift_fraction: f64,
+        substeps: u32,
         step: u64,
     ) -> Result<StepReport, StepError> {
         let domain = self.settings.domain;
@@ -318,9 +328,15 @@ impl Stepper {
             }
             let (art, sound, lmat) = (&s.art, &s.sound, &s.lmat);
             let normals = if coupled { Some(&s.normals[..]) } else { None };
+            // Multi-rate: a coupled solid's own forces are taken in its sub-steps.
+            let mr = coupled && self.settings.multirate;
             gather(&self.nl, &mut s.acc, |a, row| {
                 if c.p.is_solid(a) && tl {
-                    let mut acc = solid_momentum::viscous_acceleration(&c, &num, sound, a, row.clone());
+                    let mut acc = if mr {
+                        [0.0, 0.0]
+                    } else {
+                        solid_momentum::viscous_acceleration(&c, &num, sound, a, row.clone())
+                    };
                     if let Some(normals) = normals {
                         let f = fsi::viscous_on_solid(&c, normals, beta_max, a, row);
                         acc = [acc[0] + f[0], acc[1] + f[1]];
@@ -332,7 +348,7 @@ impl Stepper {
                     viscous::acceleration(&c, beta_max, normals, a, row)
                 }
             });
-            if tl {
+            if tl && !mr {
                 for i in 0..n {
                     if p.is_solid(i) {
                         s.acc[i][0] += s.acc0[i][0];
@@ -359,6 +375,39 @@ impl Stepper {
             }
             check_finite(step, t, "prediction", p, &[("provisional u", &s.u_t), ("provisional v", &s.v_t)])?;
         }
+        let mr = coupled && self.settings.multirate;
+        if mr {
+            // The solids' sub-steps with the fluid's forces held (multirate.rs).
+            let _g = tracing::info_span!("solid_substeps").entered();
+            let g = self.settings.body_force.at(t);
+            s.held.clear();
+            s.held.extend(s.acc.iter().map(|a| [a[0] + g[0], a[1] + g[1]]));
+            let r = &self.reference;
+            let reference = multirate::Reference {
+                nl: &r.nl,
+                pairs: &r.pairs,
+                bmat: &s.bmat,
+                qweights: &s.qweights,
+                gradient: self.settings.solid.tl_gradient,
+            };
+            let num = self.settings.solid;
+            self.substeps.predict(
+                p,
+                &self.nl,
+                &self.pairs,
+                &reference,
+                &domain,
+                &num,
+                &s.sound,
+                &s.held,
+                dt,
+                substeps,
+                &mut s.u_t,
+                &mut s.v_t,
+            );
+            check_finite(step, t, "solid sub-steps", p, &[("provisional u", &s.u_t), ("provisional v", &s.v_t)])?;
+        }
+        let share = if mr { self.substeps.share } else { 1.0 };
 
         // 3. Provisional density from continuity with ũ (eq. 20); x̃ (eq. 19) is
         //    only this predictor, evaluated on the neighbours of xⁿ. Projection:
@@ -440,7 +489,7 @@ impl Stepper {
             }
             rows.par_iter_mut().enumerate().with_min_len(256).for_each(|(a, out)| {
                 let row = nl.offsets[a] as usize..nl.offsets[a + 1] as usize;
-                poisson::coefficients(&c, coupled, &c.p.mass, rho_t, a, row, out);
+                poisson::coefficients(&c, coupled, share, &c.p.mass, rho_t, a, row, out);
             });
             if coupled {
                 // Traction-free faces of coupled solids (fsi::volume_fraction_ratio).
@@ -535,8 +584,10 @@ impl Stepper {
                 }
             });
             for i in 0..n {
-                s.u_t[i] += s.u_hat[i][0];
-                s.v_t[i] += s.u_hat[i][1];
+                // Multi-rate: û changes a sub-stepped solid's mean velocity by c û (multirate.rs).
+                let k = if mr && multirate::substepped(p, i) { share } else { 1.0 };
+                s.u_t[i] += k * s.u_hat[i][0];
+                s.v_t[i] += k * s.u_hat[i][1];
             }
             let (u1, v1) = (&s.u_t, &s.v_t);
             let base = &s.rho_base;
@@ -554,8 +605,13 @@ impl Stepper {
                     // Symplectic Euler for the total-Lagrangian solid, whose state
                     // is its positions: x^{n+1} = xⁿ + Δt u^{n+1}; ρ = ρ0/J; the
                     // deviatoric Cauchy stress kept for output and probes.
-                    p.x[i] += dt * s.u_t[i];
-                    p.y[i] += dt * s.v_t[i];
+                    // Multi-rate: the sub-steps with P^{n+1} held move it (below).
+                    if !(mr && multirate::substepped(p, i)) {
+                        p.x[i] += dt * s.u_t[i];
+                        p.y[i] += dt * s.v_t[i];
+                        p.u[i] = s.u_t[i];
+                        p.v[i] = s.v_t[i];
+                    }
                     let f = s.defgrad[i];
                     p.rho[i] = p.rho0[i] / (f[0] * f[3] - f[1] * f[2]);
                     let c = s.cauchy[i];
@@ -566,9 +622,13 @@ impl Stepper {
                     p.x[i] += 0.5 * dt * (p.u[i] + s.u_t[i]);
                     p.y[i] += 0.5 * dt * (p.v[i] + s.v_t[i]);
                     p.rho[i] = s.rho_base[i] + dt * (s.drho[i] + s.diffusion[i]);
+                    p.u[i] = s.u_t[i];
+                    p.v[i] = s.v_t[i];
                 }
-                p.u[i] = s.u_t[i];
-                p.v[i] = s.v_t[i];
+            }
+            if mr {
+                let _g = tracing::info_span!("solid_substeps").entered();
+                self.substeps.finish(p, &s.u_hat, dt);
             }
             if has_solid && !tl {
                 for i in 0..n {

@@ -205,3 +205,19 @@ fn open_boundary_errors_name_the_key() {
     let e = error_of(&CHANNEL.replace(r#"solver = "cg""#, "solver = \"cg\"\ndensity_relaxation = 2.0"));
     assert!(e.contains("`pressure.density_relaxation`") && e.contains("≤ 1"), "{e}");
 }
+
+#[test]
+fn multirate_needs_fluid_and_solids_and_a_projection_solver() {
+    // poiseuille.toml has fluid and rigid walls only.
+    let src = GOOD.replace("[time]\n", "[time]\nmultirate = true\n");
+    let e = error_of(&src);
+    assert!(e.starts_with("bad.toml") && e.contains("`time.multirate`"), "{e}");
+    assert!(e.contains("[[fluid]] and [[solid]]"), "{e}");
+    let fsi = include_str!("../cases/elastic_block_in_water.toml");
+    let src = fsi.replace("[time]\n", "[time]\nmultirate = true\nmax_substeps = 0\n");
+    let e = error_of(&src);
+    assert!(e.contains("`time.max_substeps`") && e.contains("expected an integer ≥ 1"), "{e}");
+    let src = fsi.replace("[time]\n", "[time]\nmultirate = true\n").replace("solver = \"cg\"", "solver = \"wcsph\"");
+    let e = error_of(&src);
+    assert!(e.contains("`time.multirate`") && e.contains("projection"), "{e}");
+}

@@ -159,7 +159,9 @@ fn fluid_solid_momentum_exchange_is_exact() {
 #[test]
 fn seed_channel_with_flexible_walls_first_steps() {
     let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("cases/pulsatile_channel.toml");
-    let mut sim = Simulation::from_file(&path).unwrap();
+    // Single-rate: every particle at the wall's elastic step.
+    let src = std::fs::read_to_string(&path).unwrap().replace("multirate = true", "multirate = false");
+    let mut sim = load(&src, "pulsatile_channel");
     let start: Vec<(f64, f64)> = {
         let p = &sim.particles;
         (0..p.len()).map(|i| (p.x[i], p.y[i])).collect()
@@ -202,4 +204,106 @@ fn seed_channel_with_flexible_walls_first_steps() {
     // applies to every one of the 205 steps.
     assert!(moved_fluid < 2.5e-5, "fluid moved {moved_fluid:e} m");
     assert!(moved_wall < 1.0e-7, "wall moved {moved_wall:e} m");
+}
+
+/// `src` with multi-rate stepping switched on (`[time] multirate`), at most
+/// `cap` sub-steps per step when given.
+fn multirate(src: &str, cap: Option<u32>) -> String {
+    let extra = match cap {
+        Some(c) => format!("[time]\nmultirate = true\nmax_substeps = {c}\n"),
+        None => "[time]\nmultirate = true\n".to_string(),
+    };
+    assert!(src.contains("[time]\n"), "the case has no [time] table");
+    src.replacen("[time]\n", &extra, 1)
+}
+
+/// Multi-rate stepping with one sub-step per step (`max_substeps = 1`) is the
+/// single-rate step (multirate.rs: c = 1, the predictor's held pressure drops
+/// out), up to the order of the sums: the elastic block in water over 40 steps.
+#[test]
+fn multirate_with_one_substep_is_the_single_rate_step() {
+    let src = std::fs::read_to_string(Path::new(env!("CARGO_MANIFEST_DIR")).join("cases/elastic_block_in_water.toml"))
+        .unwrap();
+    let mut single = load(&src, "single");
+    let mut multi = load(&multirate(&src, Some(1)), "multi");
+    for _ in 0..40 {
+        let dt = single.next_dt();
+        assert_eq!(dt, multi.next_dt());
+        assert_eq!(multi.substeps(dt), 1);
+        single.step_once(dt).unwrap();
+        multi.step_once(dt).unwrap();
+    }
+    let (a, b) = (&single.particles, &multi.particles);
+    let (mut dx, mut du, mut umax) = (0.0f64, 0.0f64, 0.0f64);
+    for i in 0..a.len() {
+        dx = dx.max((a.x[i] - b.x[i]).abs()).max((a.y[i] - b.y[i]).abs());
+        du = du.max((a.u[i] - b.u[i]).abs()).max((a.v[i] - b.v[i]).abs());
+        umax = umax.max(a.u[i].hypot(a.v[i]));
+    }
+    eprintln!("one sub-step vs single-rate, 40 steps: |dx| <= {dx:.2e} m, |du| <= {du:.2e} m/s (u max {umax:.2e})");
+    // Rounding: the CG solve spreads the last-bit differences of the sums.
+    assert!(dx < 1e-15 && du < 1e-10 * umax, "|dx| {dx:e} m, |du| {du:e} m/s");
+}
+
+/// Multi-rate on the elastic block in water (elastic step 6.4e-5 s, the
+/// fluid's own 0.025 s): the solid's final sub-steps take the same pair
+/// forces as the fluid does over the step, so the total momentum holds to
+/// round-off while the block hands it to the water. The block's motion
+/// converges to the single-rate run's as the step is capped at 40 and then 10
+/// sub-steps (first order in the fluid step: the pressure is held over it).
+#[test]
+fn multirate_momentum_exchange_is_exact() {
+    let src = std::fs::read_to_string(Path::new(env!("CARGO_MANIFEST_DIR")).join("cases/elastic_block_in_water.toml"))
+        .unwrap();
+    let solid = |p: &Particles| {
+        let ids: Vec<usize> = (0..p.len()).filter(|&i| p.is_solid(i)).collect();
+        let m: f64 = ids.iter().map(|&i| p.mass[i]).sum();
+        let c = |f: &dyn Fn(usize) -> f64| ids.iter().map(|&i| p.mass[i] * f(i)).sum::<f64>() / m;
+        [c(&|i| p.x[i]), c(&|i| p.y[i])]
+    };
+    let mut single = load(&src, "single");
+    single.advance_to(0.05, |_| {}).unwrap();
+    let xs = solid(&single.particles);
+    let travel = 0.05 * 0.01f64.hypot(0.004);
+    let mut errors = vec![];
+    for cap in [40u32, 10] {
+        let mut sim = load(&multirate(&src, Some(cap)), "multi");
+        let m0 = momentum(&sim.particles);
+        let n = sim.substeps(sim.next_dt());
+        sim.advance_to(0.05, |_| {}).unwrap();
+        let m1 = momentum(&sim.particles);
+        let drift = (m1[0] - m0[0]).hypot(m1[1] - m0[1]) / m0[0].hypot(m0[1]);
+        let xm = solid(&sim.particles);
+        let e = (xm[0] - xs[0]).hypot(xm[1] - xs[1]) / travel;
+        eprintln!(
+            "multi-rate block, {n} sub-steps per step, {} steps: momentum drift {drift:.2e}; block centre vs single-rate \
+             {:.3} % of its travel",
+            sim.step,
+            100.0 * e
+        );
+        assert_eq!(n, cap);
+        assert!(drift < 1e-10, "total momentum drifted by {drift:e}");
+        errors.push(e);
+    }
+    assert!(errors[1] < 0.005 && errors[1] < 0.5 * errors[0], "centre errors {errors:?} of the travel");
+}
+
+/// Start-up Poiseuille flow between clamped elastic walls (G = 1 kPa), 20
+/// across, multi-rate: ~80 wall sub-steps per fluid step, and the flow still
+/// meets the Morris series within the rigid-wall bound, 1 % of the peak speed.
+#[test]
+fn multirate_poiseuille_between_elastic_walls_20() {
+    let src = multirate(&elastic_walls_case(20, 1.0e3), None);
+    let mut sim = load(&src, "poiseuille_elastic_walls_multirate");
+    let dt = sim.next_dt();
+    let n = sim.substeps(dt);
+    sim.advance_to(0.0225, |_| {}).unwrap();
+    let e = sphfsi::analytic::error(AnalyticKind::Poiseuille, &sim, 0.0);
+    eprintln!(
+        "multi-rate elastic walls, 20 across: {n} sub-steps per step, {} steps, Linf/V0 = {:.3} %",
+        sim.step,
+        100.0 * e
+    );
+    assert!(n > 20, "{n} sub-steps");
+    assert!(e <= 0.01, "{:.3} % of the peak speed", 100.0 * e);
 }

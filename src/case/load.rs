@@ -435,6 +435,25 @@ impl Validator<'_> {
         if let Some(v) = t.max_speed {
             self.positive(top("time"), "max_speed", v, "m/s")?;
         }
+        if t.multirate && (case.fluid.is_empty() || case.solid.is_empty()) {
+            return Err(self.err(
+                top("time"),
+                "multirate",
+                "is true, but multi-rate stepping sub-steps elastic solids coupled to a fluid: \
+                 the case needs both [[fluid]] and [[solid]] blocks (or multirate = false)",
+            ));
+        }
+        if t.multirate && case.pressure.solver == SolverKind::Wcsph {
+            return Err(self.err(
+                top("time"),
+                "multirate",
+                "is true with solver = \"wcsph\"; multi-rate stepping is implemented for the projection \
+                 solvers (\"jacobi\", \"cg\")",
+            ));
+        }
+        if t.max_substeps == Some(0) {
+            return Err(self.err(top("time"), "max_substeps", "is 0; expected an integer ≥ 1 (sub-steps per step)"));
+        }
         let alpha = case.pressure.density_relaxation;
         if !(0.0..=1.0).contains(&alpha) {
             return Err(self.err(

@@ -380,6 +380,13 @@ pub struct TimeSpec {
     pub force: f64,
     /// Courant number of the solids' elastic-wave limit (default: `cfl`).
     pub elastic: Option<f64>,
+    /// Multi-rate stepping (`multirate`): the step is the fluid's own, and
+    /// coupled elastic solids take sub-steps at their elastic limit within it.
+    #[serde(default)]
+    pub multirate: bool,
+    /// Multi-rate: at most this many solid sub-steps per step (caps the step
+    /// at `max_substeps` elastic steps; default: no cap). Ignored single-rate.
+    pub max_substeps: Option<u32>,
 }
 
 fn c_visc() -> f64 {

@@ -10,10 +10,13 @@ use super::{Ctx, eta2};
 /// Fills B_ab for the entries of row `a`, with the masses `mass` and
 /// provisional densities `rho_t`. Solids coupled to a fluid (`fsi`) are rows
 /// like fluid ones; solids alone (`coupled` false) take their pressure from
-/// their own stress: no PPE coupling, Dirichlet rows.
+/// their own stress: no PPE coupling, Dirichlet rows. `share` is c of
+/// multi-rate stepping (`multirate::pair_scale`; 1 single-rate).
+#[allow(clippy::too_many_arguments)] // the fields of eq. 24, each a separate array
 pub fn coefficients(
     c: &Ctx,
     coupled: bool,
+    share: f64,
     mass: &[f64],
     rho_t: &[f64],
     a: usize,
@@ -30,6 +33,13 @@ pub fn coefficients(
         let r2 = c.pairs.r2[k];
         let s = rho_t[a] + rho_t[b];
         *o = -8.0 * mass[b] / (s * s) * c.pairs.f[k] * r2 / (r2 + eta2(c.pairs.h[k]));
+        if share != 1.0 {
+            *o *= crate::multirate::pair_scale(
+                share,
+                crate::multirate::substepped(p, a),
+                crate::multirate::substepped(p, b),
+            );
+        }
     }
 }
 

@@ -128,15 +128,15 @@ pub fn acceleration(
 }
 
 /// Monaghan's Π_ab for the pair entry `k` = (a, b) of the current neighbour list.
-#[inline]
+/// Branch-free (μ = 0 for receding pairs gives Π = 0 exactly): the sign of
+/// u_ab·x_ab is random across a solid's pairs, and the branch cost more than the
+/// arithmetic (the multi-rate sub-steps run this ~10⁸ times per pulse).
+#[inline(always)]
 fn viscosity(c: &Ctx, num: &SolidNumerics, sound: &[f64], a: usize, k: usize) -> f64 {
     let p = c.p;
     let b = c.nl.indices[k] as usize;
     let (dx, dy, r2, h) = (c.pairs.dx[k], c.pairs.dy[k], c.pairs.r2[k], c.pairs.h[k]);
-    let vdotx = (p.u[a] - p.u[b]) * dx + (p.v[a] - p.v[b]) * dy;
-    if vdotx >= 0.0 {
-        return 0.0;
-    }
+    let vdotx = ((p.u[a] - p.u[b]) * dx + (p.v[a] - p.v[b]) * dy).min(0.0);
     let mu = h * vdotx / (r2 + 0.01 * h * h);
     let cbar = 0.5 * (sound[a] + sound[b]);
     let rhobar = 0.5 * (p.rho[a] + p.rho[b]);

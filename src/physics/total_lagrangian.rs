@@ -47,6 +47,7 @@ pub fn deformation_gradient(
     if !p.is_solid(a) {
         return f;
     }
+    let periodic = domain.periodic.iter().any(Option::is_some);
     for k in row {
         let b = c0.nl.indices[k] as usize;
         if !same_body(c0, a, b) {
@@ -54,14 +55,27 @@ pub fn deformation_gradient(
         }
         let w = g(k);
         // d_b − d_a = (x_b − x_a) − (X_b − X_a); the reference pair stores X_a − X_b.
-        let ddx = domain.min_image(0, p.x[b] - p.x[a]) + c0.pairs.dx[k];
-        let ddy = domain.min_image(1, p.y[b] - p.y[a]) + c0.pairs.dy[k];
+        let (mut ex, mut ey) = (p.x[b] - p.x[a], p.y[b] - p.y[a]);
+        if periodic {
+            (ex, ey) = min_image_pair(domain, ex, ey);
+        }
+        let ddx = ex + c0.pairs.dx[k];
+        let ddy = ey + c0.pairs.dy[k];
         f[0] += ddx * w[0];
         f[1] += ddx * w[1];
         f[2] += ddy * w[0];
         f[3] += ddy * w[1];
     }
     f
+}
+
+/// The minimum image of (ex, ey). Kept out of line: inlined, the optimiser
+/// hoists the period arithmetic of both axes to the caller's entry, where on
+/// an open axis it runs on the uninitialised payload of `None` (measured: the
+/// entry of `deformation_gradient` took over half its time).
+#[inline(never)]
+fn min_image_pair(domain: &Domain, ex: f64, ey: f64) -> (f64, f64) {
+    (domain.min_image(0, ex), domain.min_image(1, ey))
 }
 
 /// The kernel-corrected gradient weight V_b B_a ∇_a W_ab of the pair entry `k` = (a, b).

@@ -1,0 +1,444 @@
+//! Multi-rate stepping of coupled elastic solids (issue 7; `[time] multirate`).
+//!
+//! The step Δt is the fluid's own (or `max_substeps` elastic steps, if
+//! smaller). Within it the total-Lagrangian solid takes n sub-steps
+//! δt = Δt/n at its elastic-wave limit with the fluid's forces held, as
+//! SPHinXsys does for FSI (Zhang, Rezavand & Hu 2021, JCP 429:110028, §3.3):
+//! its elastic force and artificial viscosity are recomputed each sub-step;
+//! the fluid's viscous force (eq. 17 with the ghost velocities of eq. 29), the
+//! body force and a pressure force a_P = −∇P/ρ (eq. 25) are held.
+//! Symplectic Euler per sub-step, as the single-rate solid:
+//!
+//! u_{k+1} = u_k + δt (a_el(x_k) + a_av(u_k) + a_held),  x_{k+1} = x_k + δt u_{k+1}.
+//!
+//! The coupling stays monolithic (one PPE for fluid and solid, eqs. 23–24),
+//! in two passes of the sub-steps per step:
+//!
+//! 1. Predictor, with Pⁿ held. A constant acceleration a held over n
+//!    symplectic sub-steps moves a particle by c Δt² a, c = (n + 1)/(2n), so
+//!    the solid enters the continuity equation (eq. 20) with its mean velocity
+//!    over the step less the held pressure's share, ũ = ū − c Δt a_Pⁿ, and
+//!    in the PPE its mean velocity responds to the pressure with c/ρ: its pair
+//!    coefficients B_ab are scaled by c (solid–solid) and by the harmonic mean
+//!    2c/(1 + c) (solid–fluid), which keeps the rows symmetric under the
+//!    weights m_a (`pair_scale`).
+//! 2. Final pass, with P^{n+1} held: the sub-steps again from xⁿ, uⁿ. The
+//!    fluid takes û of eq. 25 as in the single-rate step.
+//!
+//! For n = 1 both passes reduce to the single-rate step. Why two passes: the
+//! PPE sees the solid as a free mass over the step, which for the stiff modes
+//! (ω Δt ≫ 1) overstates how far a pressure change moves it. Applying the PPE's
+//! correction to the solid as a kick (x += c Δt² δa, u += Δt δa) then pumps
+//! energy into those modes: the seed channel's wall ran away within 20 steps,
+//! and a one-mode model (wall mass m, spring k, fluid added mass M) is unstable
+//! for ω Δt ≥ 2 when M/m = 15. Re-running the sub-steps with P^{n+1} held lets
+//! the elastic forces answer the new pressure; the same model is then stable
+//! for every ω Δt and M/m tried (0.1 ≤ ω Δt ≤ 100, 1 ≤ M/m ≤ 50). What remains
+//! is a first-order error in Δt of the held pressure (measured against the
+//! single-rate run in `tests/fsi.rs` and in the closing note of issue 7).
+
+// The per-particle updates touch several arrays at one index.
+#![allow(clippy::needless_range_loop)]
+
+use crate::neighbours::{Domain, NeighbourList};
+use crate::pairs::{Pairs, gather};
+use crate::particles::Particles;
+use crate::physics::solid_momentum::{SolidNumerics, TlGradient};
+use crate::physics::{Ctx, pressure_gradient, total_lagrangian};
+use rayon::prelude::*;
+
+/// c = (n + 1)/(2n): the share of Δt² a by which a held acceleration a moves a
+/// particle over n symplectic-Euler sub-steps (module docs).
+pub fn mean_velocity_share(substeps: u32) -> f64 {
+    let n = substeps.max(1) as f64;
+    (n + 1.0) / (2.0 * n)
+}
+
+/// The scale of the PPE coefficient B_ab for the pair (a, b), where `c` is
+/// the mean-velocity share of the sub-stepped solids: 1 between particles of
+/// one step, c between two sub-stepped solid particles, 2c/(1 + c) between a
+/// sub-stepped solid and a fluid particle. Symmetric in (a, b).
+#[inline]
+pub fn pair_scale(c: f64, a_substepped: bool, b_substepped: bool) -> f64 {
+    match (a_substepped, b_substepped) {
+        (false, false) => 1.0,
+        (true, true) => c,
+        _ => 2.0 * c / (1.0 + c),
+    }
+}
+
+/// Whether particle `i` is sub-stepped: a solid that is not clamped.
+#[inline]
+pub fn substepped(p: &Particles, i: usize) -> bool {
+    p.is_solid(i) && p.fixed[i] == 0
+}
+
+/// The reference configuration of the total-Lagrangian solids (full-length arrays).
+pub struct Reference<'a> {
+    pub nl: &'a NeighbourList,
+    pub pairs: &'a Pairs,
+    /// B_a (kernel-corrected gradient).
+    pub bmat: &'a [[f64; 4]],
+    /// The quadratic weights per reference pair.
+    pub qweights: &'a [[f64; 4]],
+    pub gradient: TlGradient,
+}
+
+/// The solids alone, with their same-body pairs: what the sub-steps read,
+/// gathered once per step so that they stream over compact arrays.
+#[derive(Default)]
+struct Compact {
+    p: Particles,
+    /// Global index of each compact particle.
+    global: Vec<usize>,
+    /// Reference pairs (on X) and current pairs (frozen at xⁿ), same body only.
+    ref_nl: NeighbourList,
+    ref_pairs: Pairs,
+    nl: NeighbourList,
+    pairs: Pairs,
+    bmat: Vec<[f64; 4]>,
+    qweights: Vec<[f64; 4]>,
+    sound: Vec<f64>,
+    /// The artificial viscosity's pair factors on the frozen geometry (`frozen_viscosity`).
+    visc: Vec<[f64; 2]>,
+}
+
+/// Monaghan's artificial viscosity of the solid (`solid_momentum`,
+/// −Σ_b m_b Π_ab ∇_a W_ab with Π_ab = (−α c̄ μ + β μ²)/ρ̄, μ = h u_ab·x_ab/(r² +
+/// 0.01h²) for approaching pairs) on geometry frozen over the sub-steps: with
+/// s = h/(r² + 0.01h²) and the pair factors A = m_b F α c̄ s/ρ̄, B = m_b F β s²/ρ̄
+/// (F = ∇W/r), the pair term is −(−A v + B v²) x_ab with v = min(u_ab·x_ab, 0).
+/// Only the velocities change from one sub-step to the next; the sub-steps run
+/// this ~10⁸ times per pulse of the seed case, so the factors are computed
+/// once per step (the same sum as `solid_momentum::viscous_acceleration`, up
+/// to rounding), minus the damping γu.
+fn frozen_viscosity(
+    p: &Particles,
+    nl: &NeighbourList,
+    pairs: &Pairs,
+    visc: &[[f64; 2]],
+    num: &SolidNumerics,
+    a: usize,
+) -> [f64; 2] {
+    let (ua, va) = (p.u[a], p.v[a]);
+    let (mut ax, mut ay) = (0.0, 0.0);
+    for k in nl.offsets[a] as usize..nl.offsets[a + 1] as usize {
+        let b = nl.indices[k] as usize;
+        let (dx, dy) = (pairs.dx[k], pairs.dy[k]);
+        let v = ((ua - p.u[b]) * dx + (va - p.v[b]) * dy).min(0.0);
+        let [fa, fb] = visc[k];
+        let t = -fa * v + fb * v * v;
+        ax -= t * dx;
+        ay -= t * dy;
+    }
+    [ax - num.damping * ua, ay - num.damping * va]
+}
+
+/// The factors [A, B] of `frozen_viscosity` for the pair entry `k` = (a, b).
+fn viscosity_factors(
+    p: &Particles,
+    nl: &NeighbourList,
+    pairs: &Pairs,
+    sound: &[f64],
+    num: &SolidNumerics,
+    a: usize,
+    k: usize,
+) -> [f64; 2] {
+    let b = nl.indices[k] as usize;
+    let (r2, h) = (pairs.r2[k], pairs.h[k]);
+    let s = h / (r2 + 0.01 * h * h);
+    let cbar = 0.5 * (sound[a] + sound[b]);
+    let rhobar = 0.5 * (p.rho[a] + p.rho[b]);
+    let m = p.mass[b] * pairs.f[k] / rhobar;
+    [m * num.alpha * cbar * s, m * num.beta * s * s]
+}
+
+/// Copies the entries of `rows` (global particle indices) of `nl`/`pairs`
+/// whose partner passes `keep`, renumbered by `local`.
+fn compact_list(
+    rows: &[usize],
+    (nl, pairs): (&NeighbourList, &Pairs),
+    local: &[u32],
+    keep: impl Fn(usize, usize) -> bool,
+    (out_nl, out_pairs): (&mut NeighbourList, &mut Pairs),
+    mut entry: impl FnMut(usize),
+) {
+    out_nl.offsets.clear();
+    out_nl.indices.clear();
+    let o = out_pairs;
+    for v in [&mut o.dx, &mut o.dy, &mut o.r2, &mut o.f, &mut o.h, &mut o.w] {
+        v.clear();
+    }
+    out_nl.offsets.push(0);
+    for &a in rows {
+        for k in nl.offsets[a] as usize..nl.offsets[a + 1] as usize {
+            let b = nl.indices[k] as usize;
+            if !keep(a, b) {
+                continue;
+            }
+            out_nl.indices.push(local[b]);
+            o.dx.push(pairs.dx[k]);
+            o.dy.push(pairs.dy[k]);
+            o.r2.push(pairs.r2[k]);
+            o.f.push(pairs.f[k]);
+            o.h.push(pairs.h[k]);
+            o.w.push(pairs.w[k]);
+            entry(k);
+        }
+        out_nl.offsets.push(out_nl.indices.len() as u32);
+    }
+}
+
+/// The solids' sub-steps of one step: the predictor with Pⁿ held
+/// (`predict`) and the final pass with P^{n+1} held (`finish`).
+#[derive(Default)]
+pub struct SubSteps {
+    c: Compact,
+    local: Vec<u32>,
+    keep: Vec<bool>,
+    /// xⁿ, uⁿ of the compact solids.
+    x0: Vec<[f64; 4]>,
+    /// The held acceleration of the current pass (held forces + pressure).
+    a_const: Vec<[f64; 2]>,
+    /// The held forces other than the pressure, and a_Pⁿ.
+    held: Vec<[f64; 2]>,
+    a_p: Vec<[f64; 2]>,
+    defgrad: Vec<[f64; 4]>,
+    acc: Vec<[f64; 2]>,
+    pk1: Vec<[f64; 4]>,
+    num: Option<(SolidNumerics, Domain, TlGradient)>,
+    substeps: u32,
+    /// c of the current step (`mean_velocity_share`).
+    pub share: f64,
+}
+
+impl SubSteps {
+    /// Gathers the solids and their same-body pairs (`Compact`).
+    fn compact(
+        &mut self,
+        p: &Particles,
+        nl: &NeighbourList,
+        pairs: &Pairs,
+        reference: &Reference,
+        sound: &[f64],
+        num: &SolidNumerics,
+    ) {
+        let n = p.len();
+        let c = &mut self.c;
+        self.keep.clear();
+        self.keep.extend((0..n).map(|i| p.is_solid(i)));
+        c.global.clear();
+        c.global.extend((0..n).filter(|&i| self.keep[i]));
+        self.local.clear();
+        self.local.resize(n, u32::MAX);
+        for (j, &i) in c.global.iter().enumerate() {
+            self.local[i] = j as u32;
+        }
+        c.p.clone_from(p);
+        c.p.retain(&self.keep);
+        let same = |a: usize, b: usize| p.is_solid(b) && p.block[a] == p.block[b];
+        c.qweights.clear();
+        let (qw, quadratic) = (reference.qweights, reference.gradient == TlGradient::Quadratic);
+        let cq = &mut c.qweights;
+        let out = (&mut c.ref_nl, &mut c.ref_pairs);
+        compact_list(&c.global, (reference.nl, reference.pairs), &self.local, same, out, |k| {
+            if quadratic {
+                cq.push(qw[k]);
+            }
+        });
+        compact_list(&c.global, (nl, pairs), &self.local, same, (&mut c.nl, &mut c.pairs), |_| {});
+        c.bmat.clear();
+        c.bmat.extend(c.global.iter().map(|&i| reference.bmat.get(i).copied().unwrap_or([1.0, 0.0, 0.0, 1.0])));
+        c.sound.clear();
+        c.sound.extend(c.global.iter().map(|&i| sound[i]));
+        c.visc.clear();
+        for a in 0..c.global.len() {
+            for k in c.nl.offsets[a] as usize..c.nl.offsets[a + 1] as usize {
+                c.visc.push(viscosity_factors(&c.p, &c.nl, &c.pairs, &c.sound, num, a, k));
+            }
+        }
+    }
+
+    /// The predictor: n sub-steps over Δt = `dt` with Pⁿ held, which give the
+    /// provisional velocity ũ = ū − c Δt a_Pⁿ of eq. 20 (module docs) of each
+    /// sub-stepped solid, written into (`u_t`, `v_t`). `held` is the held
+    /// acceleration per particle (fluid viscous force and body force), `sound`
+    /// the solids' sound speed for the artificial viscosity, `nl`/`pairs` the
+    /// step's (current) neighbours. `p` is not changed.
+    #[allow(clippy::too_many_arguments)] // the inputs of one sub-cycle, each a separate array
+    pub fn predict(
+        &mut self,
+        p: &Particles,
+        nl: &NeighbourList,
+        pairs: &Pairs,
+        reference: &Reference,
+        domain: &Domain,
+        num: &SolidNumerics,
+        sound: &[f64],
+        held: &[[f64; 2]],
+        dt: f64,
+        substeps: u32,
+        u_t: &mut [f64],
+        v_t: &mut [f64],
+    ) {
+        let sub = substeps.max(1);
+        self.share = mean_velocity_share(sub);
+        self.substeps = sub;
+        self.num = Some((*num, *domain, reference.gradient));
+        self.compact(p, nl, pairs, reference, sound, num);
+        let m = self.c.global.len();
+        self.pk1.resize(m, [0.0; 4]);
+        self.x0.clear();
+        let c = &self.c;
+        self.x0.extend((0..m).map(|j| [c.p.x[j], c.p.y[j], c.p.u[j], c.p.v[j]]));
+        self.held.clear();
+        self.held.extend(c.global.iter().map(|&i| held[i]));
+
+        // The held pressure acceleration a_Pⁿ = −∇Pⁿ/ρⁿ (eq. 25 over Δt = 1),
+        // over all the particle's neighbours (fluid included).
+        {
+            let ctx = Ctx { p, nl, pairs };
+            let g = &self.c.global;
+            self.a_p.clear();
+            self.a_p.resize(m, [0.0; 2]);
+            self.a_p.par_iter_mut().enumerate().with_min_len(128).for_each(|(j, o)| {
+                let a = g[j];
+                if substepped(p, a) {
+                    let row = nl.offsets[a] as usize..nl.offsets[a + 1] as usize;
+                    *o = pressure_gradient::pressure_velocity(&ctx, None, &p.mass, &p.p, &p.rho, 1.0, a, row);
+                }
+            });
+        }
+        self.a_const.clear();
+        self.a_const.extend(self.held.iter().zip(&self.a_p).map(|(h, a)| [h[0] + a[0], h[1] + a[1]]));
+        self.cycle(dt);
+
+        // ũ = ū − c Δt a_Pⁿ; the held forces other than the pressure stay in it.
+        let (c, share) = (&self.c, self.share);
+        for j in 0..m {
+            if c.p.fixed[j] != 0 {
+                continue;
+            }
+            let i = c.global[j];
+            let [x0, y0, _, _] = self.x0[j];
+            let ap = self.a_p[j];
+            u_t[i] = (c.p.x[j] - x0) / dt - share * dt * ap[0];
+            v_t[i] = (c.p.y[j] - y0) / dt - share * dt * ap[1];
+        }
+    }
+
+    /// The final pass: the sub-steps again from xⁿ, uⁿ, with P^{n+1} held,
+    /// a_P^{n+1} = û/Δt from the correction's pressure velocity `u_hat`
+    /// (eq. 25, per particle). Writes x^{n+1}, u^{n+1} of the sub-stepped
+    /// solids into `p`. For n = 1 this is the single-rate solid's step.
+    pub fn finish(&mut self, p: &mut Particles, u_hat: &[[f64; 2]], dt: f64) {
+        let c = &self.c;
+        self.a_const.clear();
+        self.a_const
+            .extend(c.global.iter().zip(&self.held).map(|(&i, h)| [h[0] + u_hat[i][0] / dt, h[1] + u_hat[i][1] / dt]));
+        self.cycle(dt);
+        let c = &self.c;
+        for (j, &i) in c.global.iter().enumerate() {
+            if c.p.fixed[j] == 0 {
+                (p.x[i], p.y[i], p.u[i], p.v[i]) = (c.p.x[j], c.p.y[j], c.p.u[j], c.p.v[j]);
+            }
+        }
+    }
+
+    /// n symplectic-Euler sub-steps of the compact solids from xⁿ, uⁿ over
+    /// Δt = `dt`, with `a_const` held: elastic force and artificial viscosity
+    /// recomputed per sub-step.
+    fn cycle(&mut self, dt: f64) {
+        // On a worker thread of the pool: the sub-steps' ~10⁵ parallel loops
+        // per step then fork there, instead of each being handed over from
+        // the main thread (measured: 10 s of system time per 8·10⁴ sub-steps).
+        rayon::scope(|_| self.cycle_on_worker(dt));
+    }
+
+    fn cycle_on_worker(&mut self, dt: f64) {
+        let Some((num, domain, gradient)) = self.num else { return };
+        let sub = self.substeps;
+        let ddt = dt / sub as f64;
+        let quadratic = gradient == TlGradient::Quadratic;
+        let c = &mut self.c;
+        let m = c.global.len();
+        for (j, x) in self.x0.iter().enumerate() {
+            (c.p.x[j], c.p.y[j], c.p.u[j], c.p.v[j]) = (x[0], x[1], x[2], x[3]);
+        }
+        self.defgrad.resize(m, [1.0, 0.0, 0.0, 1.0]);
+        self.acc.resize(m, [0.0; 2]);
+        for _ in 0..sub {
+            {
+                let c0 = Ctx { p: &c.p, nl: &c.ref_nl, pairs: &c.ref_pairs };
+                let (bmat, qw) = (&c.bmat, &c.qweights);
+                gather(&c.ref_nl, &mut self.defgrad, |a, row| {
+                    if quadratic {
+                        total_lagrangian::deformation_gradient(&c0, &domain, |k| [qw[k][0], qw[k][1]], a, row)
+                    } else {
+                        let g = |k| total_lagrangian::kernel_corrected_weight(&c0, &bmat[a], k);
+                        total_lagrangian::deformation_gradient(&c0, &domain, g, a, row)
+                    }
+                });
+                for j in 0..m {
+                    let lambda = c.p.bulk[j] - 2.0 * c.p.shear[j] / 3.0;
+                    self.pk1[j] = total_lagrangian::stvk(self.defgrad[j], lambda, c.p.shear[j]).0;
+                }
+                let pk1 = &self.pk1;
+                let (cnl, cpairs, visc) = (&c.nl, &c.pairs, &c.visc);
+                gather(&c.ref_nl, &mut self.acc, |a, row| {
+                    if c0.p.fixed[a] != 0 {
+                        return [0.0, 0.0];
+                    }
+                    let el = if quadratic {
+                        total_lagrangian::acceleration_quadratic(&c0, pk1, qw, a, row)
+                    } else {
+                        total_lagrangian::acceleration(&c0, pk1, bmat, a, row)
+                    };
+                    let av = frozen_viscosity(c0.p, cnl, cpairs, visc, &num, a);
+                    [el[0] + av[0], el[1] + av[1]]
+                });
+            }
+            for j in 0..m {
+                if c.p.fixed[j] != 0 {
+                    continue;
+                }
+                let (a, h) = (self.acc[j], self.a_const[j]);
+                c.p.u[j] += ddt * (a[0] + h[0]);
+                c.p.v[j] += ddt * (a[1] + h[1]);
+                c.p.x[j] += ddt * c.p.u[j];
+                c.p.y[j] += ddt * c.p.v[j];
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn held_acceleration_moves_by_the_share() {
+        // n symplectic-Euler sub-steps of a constant a from rest: x = δt² a n(n+1)/2 = c Δt² a.
+        for n in [1u32, 2, 7, 300] {
+            let (dt, a) = (1e-3, 2.5);
+            let ddt = dt / n as f64;
+            let (mut u, mut x) = (0.0, 0.0);
+            for _ in 0..n {
+                u += ddt * a;
+                x += ddt * u;
+            }
+            let want = mean_velocity_share(n) * dt * dt * a;
+            assert!((x - want).abs() < 1e-12 * want.abs().max(1e-30), "n = {n}: {x} vs {want}");
+            assert!((u - dt * a).abs() < 1e-12);
+        }
+        assert_eq!(mean_velocity_share(1), 1.0);
+    }
+
+    #[test]
+    fn pair_scale_is_symmetric_and_one_single_rate() {
+        assert_eq!(pair_scale(1.0, true, true), 1.0);
+        assert_eq!(pair_scale(1.0, true, false), 1.0);
+        assert_eq!(pair_scale(0.6, true, false), pair_scale(0.6, false, true));
+        assert_eq!(pair_scale(0.6, false, false), 1.0);
+    }
+}
