@@ -44,7 +44,10 @@ fn solids_and_coupling_agree_bit_for_bit_with_1_and_2_threads() {
     };
     let plate = case("oscillating_plate.toml").replace("dx = 0.002", "dx = 0.004");
     let disc = case("spinning_disc.toml").replace("dx = 0.002", "dx = 0.004");
-    for src in [plate, disc, case("elastic_block_in_water.toml")] {
+    // Multi-rate: 40 sub-steps per step (multirate.rs), with the cycle on a pool worker.
+    let block = case("elastic_block_in_water.toml");
+    let multirate = block.replace("[time]\n", "[time]\nmultirate = true\nmax_substeps = 40\n");
+    for src in [plate, disc, block, multirate] {
         let a = run_with_threads(1, &src, 40);
         let b = run_with_threads(2, &src, 40);
         for (k, (fa, fb)) in a.f64_fields().iter().zip(b.f64_fields()).enumerate() {
