@@ -89,7 +89,7 @@ pub enum RestoreError {
     #[error("checkpoint array `{name}` has {found} values, expected {expected}")]
     Length { name: String, found: usize, expected: usize },
     #[error(
-        "the case file differs from the one the checkpoint came from in {0}; only [time] t_end and the output and checkpoint cadences may change on a restart"
+        "the case file differs from the one the checkpoint came from in {0}; only [time] t_end, multirate and max_substeps and the output and checkpoint cadences may change on a restart"
     )]
     CaseChanged(String),
 }
@@ -99,6 +99,10 @@ pub enum RestoreError {
 pub fn incompatible_changes(old: &CaseFile, new: &CaseFile) -> Vec<&'static str> {
     let mut n = new.clone();
     n.time.t_end = old.time.t_end;
+    // The stepping of coupled solids may change (a long run switched to or
+    // from multi-rate, or its cap changed): the state is the same.
+    n.time.multirate = old.time.multirate;
+    n.time.max_substeps = old.time.max_substeps;
     n.output.every = old.output.every;
     n.output.vtk = old.output.vtk;
     n.checkpoint = old.checkpoint;
@@ -117,6 +121,12 @@ pub fn allowed_changes(old: &CaseFile, new: &CaseFile) -> Vec<String> {
     let mut v = Vec::new();
     if old.time.t_end != new.time.t_end {
         v.push(format!("[time] t_end {} -> {}", old.time.t_end, new.time.t_end));
+    }
+    if old.time.multirate != new.time.multirate {
+        v.push(format!("[time] multirate {} -> {}", old.time.multirate, new.time.multirate));
+    }
+    if old.time.max_substeps != new.time.max_substeps {
+        v.push(format!("[time] max_substeps {:?} -> {:?}", old.time.max_substeps, new.time.max_substeps));
     }
     if old.output.every != new.output.every {
         v.push(format!("[output] every {:?} -> {:?}", old.output.every, new.output.every));

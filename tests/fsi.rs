@@ -307,3 +307,69 @@ fn multirate_poiseuille_between_elastic_walls_20() {
     assert!(n > 20, "{n} sub-steps");
     assert!(e <= 0.01, "{:.3} % of the peak speed", 100.0 * e);
 }
+
+/// Mid-span displacement of the top wall's tracer (`[[tracer]] top_midspan`).
+fn top_midspan(sim: &Simulation) -> f64 {
+    let p = &sim.particles;
+    let i = (0..p.len())
+        .filter(|&i| p.is_solid(i))
+        .min_by(|&a, &b| {
+            let d = |i: usize| (p.x0[i] - 0.04525).hypot(p.y0[i] - 0.01525);
+            d(a).total_cmp(&d(b))
+        })
+        .unwrap();
+    p.y[i] - p.y0[i]
+}
+
+/// The seed's case as shipped (multi-rate, fluid steps of at most 100 wall
+/// sub-steps) through its first 0.01 s: 82 steps of 100 sub-steps each,
+/// no fluid inside a wall, the outer faces at P = 0, and the mid-span
+/// displacement within 10 % of the single-rate run's 2.078e-7 m at that time
+/// (recorded from `sphfsi run` of the case with `multirate = false`, 8166
+/// steps; the full comparison is the ignored test below).
+#[test]
+fn seed_channel_multirate_first_hundredth_second() {
+    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("cases/pulsatile_channel.toml");
+    let mut sim = Simulation::from_file(&path).unwrap();
+    let n = sim.substeps(sim.next_dt());
+    let mut steps = 0;
+    sim.advance_to(0.01, |_| steps += 1).unwrap();
+    let p = &sim.particles;
+    for i in 0..p.len() {
+        if p.is_fluid(i) {
+            assert!(p.y[i].abs() < 0.015, "fluid id {} at y = {} is inside a wall", p.id[i], p.y[i]);
+        }
+        if p.is_solid(i) && p.fixed[i] == 0 && (p.y0[i].abs() - 0.01775).abs() < 1e-6 {
+            assert_eq!(p.p[i], 0.0, "outer-face particle id {} has P = {}", p.id[i], p.p[i]);
+        }
+    }
+    let w = top_midspan(&sim);
+    eprintln!("seed channel, multi-rate: {n} sub-steps per step, {steps} steps to 0.01 s; mid-span w = {w:.4e} m");
+    assert_eq!(n, 100);
+    assert!((w / 2.078e-7 - 1.0).abs() < 0.1, "w = {w:e} m");
+}
+
+/// Multi-rate against single-rate on the seed's case over 0.05 s (22 min
+/// single-rate on one core): mid-span displacement within 3 % of the
+/// single-rate run's largest, over outputs every 5 ms (measured 2.5 % at a
+/// cap of 100, closing note of issue 7).
+#[test]
+#[ignore]
+fn seed_channel_multirate_against_single_rate() {
+    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("cases/pulsatile_channel.toml");
+    let src = std::fs::read_to_string(&path).unwrap();
+    let mut multi = load(&src, "multi");
+    let mut single = load(&src.replace("multirate = true", "multirate = false"), "single");
+    let (mut worst, mut peak) = (0.0f64, 0.0f64);
+    for k in 1..=10 {
+        let t = 0.005 * k as f64;
+        multi.advance_to(t, |_| {}).unwrap();
+        single.advance_to(t, |_| {}).unwrap();
+        let (a, b) = (top_midspan(&multi), top_midspan(&single));
+        worst = worst.max((a - b).abs());
+        peak = peak.max(b.abs());
+        eprintln!("t = {t:.3}: w multi-rate {a:.4e}, single-rate {b:.4e} m");
+    }
+    eprintln!("largest difference {:.2} % of the single-rate peak {peak:.3e} m", 100.0 * worst / peak);
+    assert!(worst < 0.03 * peak, "{worst:e} m against the peak {peak:e} m");
+}

@@ -196,3 +196,24 @@ fn sigterm_writes_a_checkpoint_and_exits_130() {
     assert_bit_identical(&want, &final_snapshot(&out));
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// A long run may be switched to or from multi-rate stepping, or its cap
+/// changed, on a restart (the state is the same); anything else in `[time]`
+/// (here the elastic Courant number) still refuses.
+#[test]
+fn restart_may_change_the_multirate_settings() {
+    let src = std::fs::read_to_string(
+        std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("cases/elastic_block_in_water.toml"),
+    )
+    .unwrap();
+    let old = sphfsi::case::parse(&src, "old.toml").unwrap();
+    let multi = src.replace("[time]\n", "[time]\nmultirate = true\nmax_substeps = 40\n");
+    let new = sphfsi::case::parse(&multi, "new.toml").unwrap();
+    assert!(sphfsi::checkpoint::incompatible_changes(&old, &new).is_empty());
+    let changes = sphfsi::checkpoint::allowed_changes(&old, &new);
+    assert!(changes.iter().any(|c| c.contains("[time] multirate false -> true")), "{changes:?}");
+    assert!(changes.iter().any(|c| c.contains("max_substeps None -> Some(40)")), "{changes:?}");
+    let courant = src.replace("[time]\n", "[time]\nelastic = 0.1\n");
+    let bad = sphfsi::case::parse(&courant, "bad.toml").unwrap();
+    assert_eq!(sphfsi::checkpoint::incompatible_changes(&old, &bad), vec!["time"]);
+}
