@@ -261,6 +261,13 @@ fn drive(
         progress.next_output = 1;
         progress.frame = 1;
         progress.last_output_t = sim.t;
+    } else {
+        // A restart may change the output cadence: go on with the first slot
+        // at or after the checkpoint's time (else every slot of the new
+        // cadence before it would be written, each with the restored state).
+        while (progress.next_output as f64) * every < sim.t - 1e-9 * every {
+            progress.next_output += 1;
+        }
     }
 
     let stop = Arc::new(AtomicBool::new(false));

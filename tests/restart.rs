@@ -217,3 +217,25 @@ fn restart_may_change_the_multirate_settings() {
     let bad = sphfsi::case::parse(&courant, "bad.toml").unwrap();
     assert_eq!(sphfsi::checkpoint::incompatible_changes(&old, &bad), vec!["time"]);
 }
+
+/// A restart with a finer output cadence goes on from the checkpoint's time:
+/// no rows for the new cadence's slots before it (they used to be written,
+/// each with the restored state).
+#[test]
+fn resume_with_a_finer_output_cadence_writes_no_past_rows() {
+    let dir = scratch("cadence");
+    let case = case_file(&dir);
+    let out = dir.join("run");
+    // dt = 0.005: a checkpoint every step; stop at 0.125, between outputs.
+    run_to_end(&["run", case.to_str().unwrap(), "--out", out.to_str().unwrap(), "--quiet", "--t-end", "0.125"]);
+    let text = std::fs::read_to_string(out.join("case.toml")).unwrap();
+    std::fs::write(out.join("case.toml"), text.replace("every = 0.1", "every = 0.01")).unwrap();
+    run_to_end(&["resume", out.to_str().unwrap(), "--quiet", "--t-end", "0.16"]);
+    let diag = std::fs::read_to_string(out.join("diagnostics.csv")).unwrap();
+    let times: Vec<f64> = diag.lines().skip(1).map(|l| l.split(',').next().unwrap().parse().unwrap()).collect();
+    assert!(times.windows(2).all(|w| w[1] > w[0]), "times not increasing: {times:?}");
+    let after: Vec<f64> = times.iter().copied().filter(|&t| t > 0.1 + 1e-9).collect();
+    assert_eq!(after.len(), 5, "{times:?}");
+    assert!((after[0] - 0.125).abs() < 1e-9 && (after[1] - 0.13).abs() < 1e-9, "{times:?}");
+    let _ = std::fs::remove_dir_all(&dir);
+}
