@@ -161,6 +161,9 @@ fn main() -> ExitCode {
                 let (nf, nw, ns) = (p.count(Kind::Fluid), p.count(Kind::Wall), p.count(Kind::Solid));
                 println!("{}: valid; {} particles ({nf} fluid, {nw} wall, {ns} solid)", case.display(), p.len());
                 println!("time step limits: {}", sim.limits());
+                if let Some(m) = sim.multirate_summary() {
+                    println!("{m}");
+                }
                 ExitCode::SUCCESS
             }
             Err(e) => {

@@ -173,6 +173,9 @@ fn drive(
             Some(dt) => eprintln!("time step fixed at {dt:.4e} s; limits: {limits}"),
             None => eprintln!("time step from the limits: {limits}"),
         }
+        if let Some(m) = sim.multirate_summary() {
+            eprintln!("{m}");
+        }
     }
     // Outputs: new files for a fresh run, else trimmed to the last output the
     // checkpoint had seen written, and appended.

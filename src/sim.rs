@@ -191,6 +191,17 @@ impl Simulation {
         ((dt / elastic) * (1.0 - 1e-12)).ceil().clamp(1.0, u32::MAX as f64) as u32
     }
 
+    /// One line on multi-rate stepping for the CLI (None single-rate).
+    pub fn multirate_summary(&self) -> Option<String> {
+        self.multirate?;
+        let dt = self.next_dt();
+        Some(format!(
+            "multi-rate: step {dt:.4e} s (the fluid's own, at most {} elastic steps), {} solid sub-steps per step",
+            self.case.time.max_substeps.map_or("any number of".to_string(), |c| c.to_string()),
+            self.substeps(dt)
+        ))
+    }
+
     /// The stability limits at the current state.
     pub fn limits(&self) -> DtLimits {
         self.limits_at(max_speed(&self.particles).max(self.speed_hint))
