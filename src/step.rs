@@ -261,6 +261,8 @@ impl Stepper {
         //    provisional velocity (eq. 18). Walls and clamped solids keep their
         //    prescribed velocity.
         let has_solid = p.kind.contains(&(Kind::Solid as u32));
+        // Multi-rate stepping of the coupled solids (multirate.rs).
+        let mr = coupled && self.settings.multirate;
         {
             let _g = tracing::info_span!("prediction").entered();
             let c = Ctx { p, nl: &self.nl, pairs: &self.pairs };
@@ -329,7 +331,6 @@ impl Stepper {
             let (art, sound, lmat) = (&s.art, &s.sound, &s.lmat);
             let normals = if coupled { Some(&s.normals[..]) } else { None };
             // Multi-rate: a coupled solid's own forces are taken in its sub-steps.
-            let mr = coupled && self.settings.multirate;
             gather(&self.nl, &mut s.acc, |a, row| {
                 if c.p.is_solid(a) && tl {
                     let mut acc = if mr {
@@ -375,7 +376,6 @@ impl Stepper {
             }
             check_finite(step, t, "prediction", p, &[("provisional u", &s.u_t), ("provisional v", &s.v_t)])?;
         }
-        let mr = coupled && self.settings.multirate;
         if mr {
             // The solids' sub-steps with the fluid's forces held (multirate.rs).
             let _g = tracing::info_span!("solid_substeps").entered();
