@@ -65,6 +65,9 @@ pub fn snapshot(sim: &Simulation, progress: &RunProgress) -> Snapshot {
     for (info, data) in U32_FIELDS.iter().zip(p.u32_fields()) {
         s.push_u32(info.name, data.to_vec());
     }
+    // ∫Q dt per [[section]] (channel.rs): one value per section.
+    s.push_f64("section_x", sim.sections.x.clone());
+    s.push_f64("section_volume", sim.sections.volume.clone());
     s.f64_scalars = vec![
         ("speed_hint".into(), sim.speed_hint),
         ("last_dt".into(), sim.last.dt),
@@ -174,6 +177,13 @@ pub fn restore(snap: &Snapshot, case: Option<(&str, &str)>) -> Result<(Simulatio
         field.copy_from_slice(data);
     }
     sim.particles = p;
+    // Section volumes: a restart that changes the sections, or a checkpoint
+    // written before they were kept, starts them at zero.
+    let volume = match (snap.f64_array("section_x"), snap.f64_array("section_volume")) {
+        (Some(x), Some(v)) if x == sim.sections.x.as_slice() && v.len() == x.len() => v.to_vec(),
+        _ => vec![0.0; sim.sections.x.len()],
+    };
+    sim.sections.restore(&sim.particles, volume);
     sim.t = snap.t;
     sim.step = snap.step;
     let f = |k: &str| snap.f64_scalar(k).ok_or_else(|| RestoreError::Missing(k.into()));

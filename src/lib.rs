@@ -10,6 +10,7 @@ pub mod analytic;
 pub mod bench;
 pub mod boundary;
 pub mod case;
+pub mod channel;
 pub mod checkpoint;
 pub mod compare;
 pub mod kernel;

@@ -208,7 +208,29 @@ fn drive(
         let header: Vec<&str> = header.iter().map(|s| s.as_str()).collect();
         Some(open(&out.join("sections.csv"), &header)?)
     };
-    let band = 2.0 * sim.case.particles.dx;
+    let band = crate::sim::section_band(&sim.case);
+    // The channel's diagnostics (channel.csv): a case with an inlet or an
+    // outlet and at least two sections, the first and last being the inflow
+    // and the outflow.
+    let axis = sim.case.inlet.as_ref().map(|b| b.y).or(sim.case.outlet.as_ref().map(|b| b.y));
+    let mut channel_file = match axis {
+        Some(y) if sections.len() >= 2 => {
+            let solid_tracers: Vec<(u32, String)> = sim
+                .case
+                .tracer
+                .iter()
+                .zip(&tracer_files)
+                .filter(|(_, (id, _))| {
+                    sim.particles.id.iter().position(|k| k == id).is_some_and(|i| sim.particles.is_solid(i))
+                })
+                .map(|(spec, (id, _))| (*id, spec.name.clone()))
+                .collect();
+            let header = channel_header(&sections, &solid_tracers);
+            let header: Vec<&str> = header.iter().map(|s| s.as_str()).collect();
+            Some((open(&out.join("channel.csv"), &header)?, solid_tracers, 0.5 * (y[0] + y[1])))
+        }
+        _ => None,
+    };
     let vtk = sim.case.output.vtk;
     let mut series = PvdSeries::open(&out, "particles")?;
     if !fresh {
@@ -244,6 +266,9 @@ fn drive(
                 row.extend([q, pr]);
             }
             w.row(&row)?;
+        }
+        if let Some((w, solid_tracers, y_axis)) = channel_file.as_mut() {
+            w.row(&channel_row(sim, &sections, band, solid_tracers, *y_axis))?;
         }
         for (id, w) in tracer_files.iter_mut() {
             if let Some(row) = probes::tracer_row(&sim.particles, &domain, *id, sim.t) {
@@ -373,4 +398,56 @@ fn drive(
         checkpoint: Some(path),
         interrupted,
     })
+}
+
+/// Columns of channel.csv: per section its rate Q (m²/s) and the volume ∫Q dt
+/// since t = 0 (m², integrated every step); the fluid mass (kg/m, all liquid
+/// particles) and the control-volume mass between the buffers; per tracer on
+/// a solid its displacement away from the channel axis (m); the largest fluid
+/// speed (m/s); the pressure drop from the first section to the last (Pa).
+fn channel_header(sections: &[crate::case::model::SectionSpec], solid_tracers: &[(u32, String)]) -> Vec<String> {
+    let mut h = vec!["t".to_string()];
+    for s in sections {
+        h.push(format!("{}_rate", s.name));
+        h.push(format!("{}_volume", s.name));
+    }
+    h.extend(["fluid_mass".into(), "control_volume_mass".into()]);
+    for (_, name) in solid_tracers {
+        h.push(format!("{name}_w"));
+    }
+    h.extend(["max_fluid_speed".into(), "pressure_drop".into()]);
+    h
+}
+
+fn channel_row(
+    sim: &Simulation,
+    sections: &[crate::case::model::SectionSpec],
+    band: f64,
+    solid_tracers: &[(u32, String)],
+    y_axis: f64,
+) -> Vec<f64> {
+    let p = &sim.particles;
+    let mut row = vec![sim.t];
+    let mut pressures = Vec::with_capacity(sections.len());
+    for (k, s) in sections.iter().enumerate() {
+        let (q, pr) = crate::boundary::open::section(p, s.x, band);
+        row.extend([q, sim.sections.volume[k]]);
+        pressures.push(pr);
+    }
+    let liquid: f64 = {
+        let mut m: Vec<(u32, f64)> = (0..p.len()).filter(|&i| p.is_liquid(i)).map(|i| (p.id[i], p.mass[i])).collect();
+        m.sort_unstable_by_key(|&(id, _)| id);
+        m.iter().map(|&(_, v)| v).sum()
+    };
+    row.extend([liquid, sim.stepper.settings.open.control_volume_mass(p)]);
+    for (id, _) in solid_tracers {
+        let w = p.id.iter().position(|k| k == id).and_then(|i| crate::channel::outward_displacement(p, i, y_axis));
+        row.push(w.unwrap_or(f64::NAN));
+    }
+    let vmax = (0..p.len())
+        .filter(|&i| p.kind[i] == crate::particles::Kind::Fluid as u32)
+        .map(|i| p.u[i].hypot(p.v[i]))
+        .fold(0.0, f64::max);
+    row.extend([vmax, pressures[0] - pressures[pressures.len() - 1]]);
+    row
 }

@@ -2,6 +2,7 @@
 
 use crate::case::model::{CgMethodSpec, EosSpec, SolverKind};
 use crate::case::{self, CaseFile, build};
+use crate::channel::SectionVolumes;
 use crate::particles::{Kind, Particles};
 use crate::step::{StepError, StepReport, StepSettings, Stepper};
 use crate::timestep::{DtCoefficients, DtLimits};
@@ -40,6 +41,8 @@ pub struct Simulation {
     /// Multi-rate stepping: the cap on sub-steps per step (`u32::MAX`: none).
     pub multirate: Option<u32>,
     pub last: StepReport,
+    /// ∫Q dt through each `[[section]]`, integrated every step (`channel.rs`).
+    pub sections: SectionVolumes,
 }
 
 /// The solver a case asks for (or the CLI overrides). Fails only for a
@@ -81,6 +84,11 @@ pub fn make_solver(case: &CaseFile, kind: SolverKind) -> Result<Box<dyn Pressure
     })
 }
 
+/// Half-width of the sections' tent filter: two fluid spacings.
+pub fn section_band(case: &CaseFile) -> f64 {
+    2.0 * case.particles.dx
+}
+
 fn max_speed(p: &Particles) -> f64 {
     p.u.iter().zip(&p.v).map(|(u, v)| u.hypot(*v)).fold(0.0, f64::max)
 }
@@ -120,6 +128,7 @@ impl Simulation {
         let t = case.time;
         let inflow = settings.open.inlet.as_ref().map_or(0.0, |b| b.profile.max_speed());
         let speed_hint = t.max_speed.unwrap_or(0.0).max(max_speed(&particles)).max(inflow);
+        let sections = SectionVolumes::new(case.section.iter().map(|s| s.x).collect(), section_band(&case), &particles);
         let sim = Simulation {
             stepper: Stepper::new(settings, solver),
             particles,
@@ -136,6 +145,7 @@ impl Simulation {
             pressure_iterations: 0,
             multirate: t.multirate.then(|| t.max_substeps.unwrap_or(u32::MAX)),
             last: StepReport::default(),
+            sections,
             case,
             case_text: src.to_string(),
         };
@@ -274,6 +284,7 @@ impl Simulation {
         self.t += dt;
         self.pressure_iterations += r.pressure.iterations as u64;
         self.last = r;
+        self.sections.advance(&self.particles, dt);
         Ok(r)
     }
 

@@ -131,3 +131,38 @@ fn pulsatile_inflow_passes_the_decelerating_phase() {
     // a regression bound, there is no issue bound on it.
     assert!(err < 0.02, "density error {err:.3e}");
 }
+
+/// channel.csv, written by `sphfsi run`: the volumes through the sections are
+/// integrated every step and carried by the checkpoints, so a run resumed at
+/// 0.04 s writes the same file, byte for byte, as one run straight to 0.1 s;
+/// and the volume that entered is the inlet's 2 R0 U t.
+#[test]
+fn channel_csv_volumes_survive_a_restart() {
+    use sphfsi::run::{RunOptions, resume, run};
+    let case = Path::new(env!("CARGO_MANIFEST_DIR")).join("cases/channel_steady_inflow.toml");
+    let dir = std::env::temp_dir().join(format!("sphfsi_channel_csv_{}", std::process::id()));
+    let opts = |out: &str, t: f64| RunOptions {
+        out: Some(dir.join(out)),
+        t_end: Some(t),
+        force: true,
+        quiet: true,
+        ..Default::default()
+    };
+    run(&case, &opts("straight", 0.1)).unwrap();
+    run(&case, &opts("resumed", 0.04)).unwrap();
+    resume(&dir.join("resumed"), &RunOptions { t_end: Some(0.1), quiet: true, ..Default::default() }).unwrap();
+    let a = std::fs::read_to_string(dir.join("straight/channel.csv")).unwrap();
+    let b = std::fs::read_to_string(dir.join("resumed/channel.csv")).unwrap();
+    assert_eq!(a, b, "channel.csv differs after a restart");
+    // Columns: t, then rate and volume per section (inflow first, outflow last), ...
+    let header: Vec<&str> = a.lines().next().unwrap().split(',').collect();
+    let last: Vec<f64> = a.lines().last().unwrap().split(',').map(|v| v.parse().unwrap()).collect();
+    let col = |name: &str| last[header.iter().position(|h| *h == name).unwrap()];
+    assert_eq!(col("t"), 0.1);
+    let (vin, vout) = (col("inflow_volume"), col("outflow_volume"));
+    let e = vin / (Q0 * 0.1) - 1.0;
+    eprintln!("inflow volume {vin:.5e} m² ({e:+.4} of 2 R0 U t), outflow {vout:.5e} m²");
+    // The section rate runs 1.3-1.4 % below 2 R0 U (steady test above): the bound is that test's 2 %.
+    assert!(e.abs() < 0.02, "inflow volume {vin:e} m², {e:+.4} of 2 R0 U t");
+    std::fs::remove_dir_all(&dir).ok();
+}

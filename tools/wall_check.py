@@ -11,9 +11,9 @@ For every frame of RUN_DIR/particles.pvd it prints and writes (default RUN_DIR/w
   in bins one fluid spacing wide, averaged over the two walls (the outer face is at P = 0);
 - the fluid particles beyond a wall: centres past the wall's first particle layer (interpolated in x);
 - the area (m² per unit depth) the walls' outward motion adds to the channel, over the span (CSV only).
-It also writes RUN_DIR/channel.csv, the channel's diagnostics per output time: inflow and outflow
-volume rates (first and last [[section]]), fluid mass, control-volume mass, the two mid-span
-displacements, the maximum fluid speed and the pressure drop between the first and last section.
+The run itself writes the channel's diagnostics per output time (RUN_DIR/channel.csv: section rates
+and volumes, masses, mid-span displacements, fluid speed, pressure drop); tools/pulse_balance.py
+reduces them per pulse.
 Material, span and thickness come from RUN_DIR/case.toml (the two [[solid]] blocks and their clamps).
 The beam estimate is quasi-static: it holds when the wall's lowest mode is fast against the load's change.
 Needs the same Python packages as plot_velocity.py (it installs them the same way).
@@ -157,43 +157,6 @@ def main():
         f.write("t,w_bottom,w_top,asymmetry,w_beam,ratio,q_mid,fluid_beyond_wall,stored_area,max_fluid_speed\n")
         for r in rows:
             f.write(",".join(f"{v:.6e}" if isinstance(v, float) else str(v) for v in r) + "\n")
-    print(f"wrote {out}")
-    write_channel(a.run_dir, rows)
-
-
-def write_channel(run_dir, rows):
-    """RUN_DIR/channel.csv: the channel's diagnostics per output time, from sections.csv (first and
-    last section: inflow and outflow rates, pressure drop), diagnostics.csv (fluid mass) and the frames."""
-    import csv
-
-    def table(name):
-        path = os.path.join(run_dir, name)
-        try:
-            with open(path, newline="") as f:
-                return list(csv.DictReader(f))
-        except OSError as e:
-            fail(f"{path}: {e}")
-
-    sec, diag = table("sections.csv"), table("diagnostics.csv")
-    rates = [k for k in (sec[0].keys() if sec else []) if k.endswith("_flow_rate")]
-    if len(rates) < 2:
-        fail(f"{run_dir}/sections.csv: need at least two [[section]]s (inflow and outflow)")
-    first, last = rates[0][: -len("_flow_rate")], rates[-1][: -len("_flow_rate")]
-
-    def near(tab, t):
-        return min(tab, key=lambda r: abs(float(r["t"]) - t))
-
-    out = os.path.join(run_dir, "channel.csv")
-    with open(out, "w") as f:
-        f.write(f"t,inflow_rate_{first},outflow_rate_{last},fluid_mass,control_volume_mass,"
-                f"w_bottom,w_top,max_fluid_speed,pressure_drop_{first}_{last}\n")
-        for r in rows:
-            t = r[0]
-            s, d = near(sec, t), near(diag, t)
-            drop = float(s[f"{first}_pressure"]) - float(s[f"{last}_pressure"])
-            vals = [t, float(s[f"{first}_flow_rate"]), float(s[f"{last}_flow_rate"]), float(d["fluid_mass"]),
-                    float(s["control_volume_mass"]), r[1], r[2], r[9], drop]
-            f.write(",".join(f"{v:.6e}" for v in vals) + "\n")
     print(f"wrote {out}")
 
 
