@@ -40,6 +40,8 @@
 // The per-particle updates touch several arrays at one index.
 #![allow(clippy::needless_range_loop)]
 
+mod kernels;
+
 use crate::neighbours::{Domain, NeighbourList};
 use crate::pairs::{Pairs, gather};
 use crate::particles::Particles;
@@ -122,11 +124,12 @@ fn frozen_viscosity(
 ) -> [f64; 2] {
     let (ua, va) = (p.u[a], p.v[a]);
     let (mut ax, mut ay) = (0.0, 0.0);
-    for k in nl.offsets[a] as usize..nl.offsets[a + 1] as usize {
-        let b = nl.indices[k] as usize;
-        let (dx, dy) = (pairs.dx[k], pairs.dy[k]);
+    let row = nl.offsets[a] as usize..nl.offsets[a + 1] as usize;
+    // Zipped row slices: one bounds check per row, not four per pair.
+    let (idx, dxs, dys, vs) = (&nl.indices[row.clone()], &pairs.dx[row.clone()], &pairs.dy[row.clone()], &visc[row]);
+    for (((&b, &dx), &dy), &[fa, fb]) in idx.iter().zip(dxs).zip(dys).zip(vs) {
+        let b = b as usize;
         let v = ((ua - p.u[b]) * dx + (va - p.v[b]) * dy).min(0.0);
-        let [fa, fb] = visc[k];
         let t = -fa * v + fb * v * v;
         ax -= t * dx;
         ay -= t * dy;
@@ -206,6 +209,8 @@ pub struct SubSteps {
     defgrad: Vec<[f64; 4]>,
     acc: Vec<[f64; 2]>,
     pk1: Vec<[f64; 4]>,
+    /// The elastic force's table of this step (quadratic gradient, open axes).
+    table: Option<kernels::ElasticTable>,
     num: Option<(SolidNumerics, Domain, TlGradient)>,
     substeps: u32,
     /// c of the current step (`mean_velocity_share`).
@@ -286,6 +291,13 @@ impl SubSteps {
         self.substeps = sub;
         self.num = Some((*num, *domain, reference.gradient));
         self.compact(p, nl, pairs, reference, sound, num);
+        let fast = reference.gradient == TlGradient::Quadratic && domain.periodic.iter().all(Option::is_none);
+        if fast {
+            let c = &self.c;
+            self.table.get_or_insert_with(Default::default).build(&c.p, &c.ref_nl, &c.ref_pairs, &c.qweights);
+        } else {
+            self.table = None;
+        }
         let m = self.c.global.len();
         self.pk1.resize(m, [0.0; 4]);
         self.x0.clear();
@@ -368,7 +380,22 @@ impl SubSteps {
         self.defgrad.resize(m, [1.0, 0.0, 0.0, 1.0]);
         self.acc.resize(m, [0.0; 2]);
         for _ in 0..sub {
-            {
+            if let Some(table) = &self.table {
+                let (x, y, idx, offs) = (&c.p.x, &c.p.y, &c.ref_nl.indices, &c.ref_nl.offsets);
+                self.pk1.par_iter_mut().enumerate().with_min_len(256).for_each(|(a, o)| {
+                    *o = table.pk1(x, y, idx, a, offs[a] as usize..offs[a + 1] as usize);
+                });
+                let pk1 = &self.pk1;
+                let (cp, cnl, cpairs, visc) = (&c.p, &c.nl, &c.pairs, &c.visc);
+                gather(&c.ref_nl, &mut self.acc, |a, row| {
+                    if cp.fixed[a] != 0 {
+                        return [0.0, 0.0];
+                    }
+                    let el = table.acceleration(pk1, idx, a, row);
+                    let av = frozen_viscosity(cp, cnl, cpairs, visc, &num, a);
+                    [el[0] + av[0], el[1] + av[1]]
+                });
+            } else {
                 let c0 = Ctx { p: &c.p, nl: &c.ref_nl, pairs: &c.ref_pairs };
                 let (bmat, qw) = (&c.bmat, &c.qweights);
                 gather(&c.ref_nl, &mut self.defgrad, |a, row| {

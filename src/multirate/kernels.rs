@@ -1,0 +1,98 @@
+//! The sub-cycle's elastic force on a table built once per step (quadratic
+//! gradient, open axes): what the solids' ~10⁶ sub-steps per pulse of the
+//! seed case spend their time in.
+//!
+//! The same sums as `total_lagrangian::deformation_gradient`,
+//! `total_lagrangian::stvk` and `total_lagrangian::acceleration_quadratic`
+//! (St Venant–Kirchhoff on the reference configuration, the total-Lagrangian
+//! momentum equation), up to rounding, with what does not change over the
+//! sub-steps taken out of the loops: the partners are same-body solids (no
+//! test per pair), V_b g_ba and V_a Σ_b g_ab are folded in once, and F and
+//! its first Piola–Kirchhoff stress P are formed in one pass:
+//!
+//! F_a = I + Σ_b (x_b − x_a + X_a − X_b) ⊗ g_ab,
+//! P_a = F_a S(E_a), E = ½ (FᵀF − I), S = λ tr E I + 2G E,
+//! a_a = (P_a · V_a Σ_b g_ab − Σ_b P_b · V_b g_ba) / m_a.
+
+use crate::neighbours::NeighbourList;
+use crate::pairs::Pairs;
+use crate::particles::Particles;
+use crate::physics::total_lagrangian;
+
+/// Per reference pair k = (a, b) of the compact solids, and per particle.
+#[derive(Default)]
+pub struct ElasticTable {
+    /// X_a − X_b.
+    dref: Vec<[f64; 2]>,
+    /// g_ab (for F_a).
+    g_ab: Vec<[f64; 2]>,
+    /// V_b g_ba (for the force on a).
+    vg_ba: Vec<[f64; 2]>,
+    /// V_a Σ_b g_ab.
+    vs_a: Vec<[f64; 2]>,
+    /// λ = K − 2G/3 and G.
+    lame: Vec<[f64; 2]>,
+    inv_m: Vec<f64>,
+}
+
+impl ElasticTable {
+    /// From the compact solids `p`, their reference pairs and the quadratic
+    /// weights [g_ab, g_ba] per pair.
+    pub fn build(&mut self, p: &Particles, nl: &NeighbourList, pairs: &Pairs, qw: &[[f64; 4]]) {
+        let m = p.len();
+        self.dref.clear();
+        self.g_ab.clear();
+        self.vg_ba.clear();
+        self.vs_a.clear();
+        for a in 0..m {
+            let mut s = [0.0, 0.0];
+            for k in nl.offsets[a] as usize..nl.offsets[a + 1] as usize {
+                let b = nl.indices[k] as usize;
+                let [gab0, gab1, gba0, gba1] = qw[k];
+                let vb = p.mass[b] / p.rho0[b];
+                self.dref.push([pairs.dx[k], pairs.dy[k]]);
+                self.g_ab.push([gab0, gab1]);
+                self.vg_ba.push([vb * gba0, vb * gba1]);
+                s[0] += gab0;
+                s[1] += gab1;
+            }
+            let va = p.mass[a] / p.rho0[a];
+            self.vs_a.push([va * s[0], va * s[1]]);
+        }
+        self.lame.clear();
+        self.lame.extend((0..m).map(|j| [p.bulk[j] - 2.0 * p.shear[j] / 3.0, p.shear[j]]));
+        self.inv_m.clear();
+        self.inv_m.extend(p.mass.iter().map(|m| 1.0 / m));
+    }
+
+    /// P_a of compact solid `a` at the positions (x, y), its pairs `row`.
+    #[inline]
+    pub fn pk1(&self, x: &[f64], y: &[f64], idx: &[u32], a: usize, row: std::ops::Range<usize>) -> [f64; 4] {
+        let (xa, ya) = (x[a], y[a]);
+        let mut f = [1.0, 0.0, 0.0, 1.0];
+        for ((&b, d), g) in idx[row.clone()].iter().zip(&self.dref[row.clone()]).zip(&self.g_ab[row]) {
+            let b = b as usize;
+            let ddx = (x[b] - xa) + d[0];
+            let ddy = (y[b] - ya) + d[1];
+            f[0] += ddx * g[0];
+            f[1] += ddx * g[1];
+            f[2] += ddy * g[0];
+            f[3] += ddy * g[1];
+        }
+        let [lambda, g] = self.lame[a];
+        total_lagrangian::stvk(f, lambda, g).0
+    }
+
+    /// The elastic acceleration of compact solid `a` from the stresses `pk1`.
+    #[inline]
+    pub fn acceleration(&self, pk1: &[[f64; 4]], idx: &[u32], a: usize, row: std::ops::Range<usize>) -> [f64; 2] {
+        let (mut ox, mut oy) = (0.0, 0.0);
+        for (&b, w) in idx[row.clone()].iter().zip(&self.vg_ba[row]) {
+            let pb = &pk1[b as usize];
+            ox += pb[0] * w[0] + pb[1] * w[1];
+            oy += pb[2] * w[0] + pb[3] * w[1];
+        }
+        let (pa, s) = (&pk1[a], self.vs_a[a]);
+        [(pa[0] * s[0] + pa[1] * s[1] - ox) * self.inv_m[a], (pa[2] * s[0] + pa[3] * s[1] - oy) * self.inv_m[a]]
+    }
+}
