@@ -290,12 +290,13 @@ fn drive(
         progress.frame = 1;
         progress.last_output_t = sim.t;
     } else {
-        // A restart may change the output cadence: go on with the first slot
-        // at or after the checkpoint's time (else every slot of the new
-        // cadence before it would be written, each with the restored state).
-        while (progress.next_output as f64) * every < sim.t - 1e-9 * every {
-            progress.next_output += 1;
-        }
+        // A restart may change the output cadence, so the next slot is found
+        // again on the new one: the first at or after the checkpoint's time
+        // and after the last output written. (Counting on from the stored
+        // index instead wrote every slot of a finer cadence before the
+        // checkpoint, each with the restored state, and skipped outputs up
+        // to the stored index's time on a coarser one.)
+        progress.next_output = next_slot(sim.t, progress.last_output_t, every);
     }
 
     let stop = Arc::new(AtomicBool::new(false));
@@ -450,4 +451,35 @@ fn channel_row(
         .fold(0.0, f64::max);
     row.extend([vmax, pressures[0] - pressures[pressures.len() - 1]]);
     row
+}
+
+/// The first output slot k (at t = k · `every`) at or after `t` and after
+/// `last_output` (both within 1e-9 of the cadence).
+fn next_slot(t: f64, last_output: f64, every: f64) -> u64 {
+    let tol = 1e-9 * every;
+    let mut k = ((t - tol) / every).ceil().max(0.0) as u64;
+    while (k as f64) * every < t - tol || (k as f64) * every <= last_output + tol {
+        k += 1;
+    }
+    k
+}
+
+#[cfg(test)]
+mod tests {
+    use super::next_slot;
+
+    #[test]
+    fn next_slot_on_any_cadence() {
+        // A checkpoint at 0.47 s whose output at 0.47 s is still owed.
+        assert_eq!(next_slot(0.47, 0.46, 0.01), 47);
+        // Resumed on a coarser cadence (0.002 s) and a finer one (0.001 s).
+        assert_eq!(next_slot(0.47, 0.46, 0.002), 235);
+        assert_eq!(next_slot(0.4705, 0.47, 0.001), 471);
+        // The output at the checkpoint's time was written: the next slot.
+        assert_eq!(next_slot(0.47, 0.47, 0.01), 48);
+        // Between slots.
+        assert_eq!(next_slot(0.4712, 0.47, 0.002), 236);
+        // A fresh start.
+        assert_eq!(next_slot(0.0, f64::NEG_INFINITY, 0.1), 0);
+    }
 }

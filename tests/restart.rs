@@ -239,3 +239,25 @@ fn resume_with_a_finer_output_cadence_writes_no_past_rows() {
     assert!((after[0] - 0.125).abs() < 1e-9 && (after[1] - 0.13).abs() < 1e-9, "{times:?}");
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// The other way: a run at outputs every 0.01 s resumed at 0.1 s with
+/// outputs every 0.05 s goes on at 0.15 s (it used to count on from the
+/// stored slot index, 10, to 0.5 s, and wrote nothing before it).
+#[test]
+fn resume_with_a_coarser_output_cadence_goes_on_at_the_next_slot() {
+    let dir = scratch("coarser");
+    let case = case_file(&dir);
+    let text = std::fs::read_to_string(&case).unwrap().replace("every = 0.1", "every = 0.01");
+    std::fs::write(&case, text).unwrap();
+    let out = dir.join("run");
+    run_to_end(&["run", case.to_str().unwrap(), "--out", out.to_str().unwrap(), "--quiet", "--t-end", "0.1"]);
+    let text = std::fs::read_to_string(out.join("case.toml")).unwrap();
+    std::fs::write(out.join("case.toml"), text.replace("every = 0.01", "every = 0.05")).unwrap();
+    run_to_end(&["resume", out.to_str().unwrap(), "--quiet", "--t-end", "0.2"]);
+    let diag = std::fs::read_to_string(out.join("diagnostics.csv")).unwrap();
+    let times: Vec<f64> = diag.lines().skip(1).map(|l| l.split(',').next().unwrap().parse().unwrap()).collect();
+    let after: Vec<f64> = times.iter().copied().filter(|&t| t > 0.1 + 1e-9).collect();
+    assert_eq!(times.len(), 11 + 2, "{times:?}");
+    assert!((after[0] - 0.15).abs() < 1e-9 && (after[1] - 0.2).abs() < 1e-9, "{times:?}");
+    let _ = std::fs::remove_dir_all(&dir);
+}
