@@ -321,8 +321,9 @@ fn top_midspan(sim: &Simulation) -> f64 {
     p.y[i] - p.y0[i]
 }
 
-/// The seed's case as shipped (multi-rate, fluid steps of at most 100 wall
-/// sub-steps) through its first 0.01 s: 82 steps of 100 sub-steps each,
+/// The seed's case as shipped (multi-rate, fluid steps of at most 30 wall
+/// sub-steps) through its first 0.01 s: 273 steps of 30 sub-steps each
+/// (measured w = 2.000e-7 m; 2.17e-7 m at the earlier cap of 100),
 /// no fluid inside a wall, the outer faces at P = 0, and the mid-span
 /// displacement within 10 % of the single-rate run's 2.078e-7 m at that time
 /// (recorded from `sphfsi run` of the case with `multirate = false`, 8166
@@ -345,14 +346,15 @@ fn seed_channel_multirate_first_hundredth_second() {
     }
     let w = top_midspan(&sim);
     eprintln!("seed channel, multi-rate: {n} sub-steps per step, {steps} steps to 0.01 s; mid-span w = {w:.4e} m");
-    assert_eq!(n, 100);
+    assert_eq!(n, 30);
     assert!((w / 2.078e-7 - 1.0).abs() < 0.1, "w = {w:e} m");
 }
 
 /// Multi-rate against single-rate on the seed's case over 0.05 s (22 min
 /// single-rate on one core): mid-span displacement within 3 % of the
-/// single-rate run's largest, over outputs every 5 ms (measured 2.5 % at a
-/// cap of 100, closing note of issue 7).
+/// single-rate run's largest, over outputs every 5 ms (measured with
+/// tools/compare_runs.py at 10 ms: 1.8 % at the case's cap of 30, 2.5 % at
+/// 100; closing note of issue 7).
 #[test]
 #[ignore]
 fn seed_channel_multirate_against_single_rate() {
