@@ -13,6 +13,7 @@ pub mod case;
 pub mod channel;
 pub mod checkpoint;
 pub mod compare;
+pub mod forces;
 pub mod kernel;
 pub mod multirate;
 pub mod neighbours;

@@ -208,6 +208,21 @@ fn drive(
         let header: Vec<&str> = header.iter().map(|s| s.as_str()).collect();
         Some(open(&out.join("sections.csv"), &header)?)
     };
+    // The fluid's force on bodies (forces.csv, forces.rs).
+    let bodies = crate::forces::body_blocks(&sim.case);
+    let mut force_file = if bodies.is_empty() {
+        None
+    } else {
+        let mut header = vec!["t".to_string()];
+        for (name, _) in &bodies {
+            for part in ["pressure", "viscous", "total"] {
+                header.push(format!("{name}_fx_{part}"));
+                header.push(format!("{name}_fy_{part}"));
+            }
+        }
+        let header: Vec<&str> = header.iter().map(|s| s.as_str()).collect();
+        Some(open(&out.join("forces.csv"), &header)?)
+    };
     let band = crate::sim::section_band(&sim.case);
     // The channel's diagnostics (channel.csv): a case with an inlet or an
     // outlet and at least two sections, the first and last being the inflow
@@ -264,6 +279,13 @@ fn drive(
             for s in &sections {
                 let (q, pr) = crate::boundary::open::section(&sim.particles, s.x, band);
                 row.extend([q, pr]);
+            }
+            w.row(&row)?;
+        }
+        if let Some(w) = force_file.as_mut() {
+            let mut row = vec![sim.t];
+            for (pr, vi) in crate::forces::forces(sim, &bodies) {
+                row.extend([pr[0], pr[1], vi[0], vi[1], pr[0] + vi[0], pr[1] + vi[1]]);
             }
             w.row(&row)?;
         }

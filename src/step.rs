@@ -152,6 +152,12 @@ fn check_finite(
 }
 
 impl Stepper {
+    /// The current surface normals of coupled solids from the last step
+    /// (empty before the first, or without coupling).
+    pub fn solid_normals(&self) -> &[[f64; 2]] {
+        &self.s.normals
+    }
+
     pub fn new(settings: StepSettings, solver: Box<dyn PressureSolver>) -> Self {
         Stepper {
             verlet: VerletList::new(settings.neighbour_skin),

@@ -221,3 +221,15 @@ fn multirate_needs_fluid_and_solids_and_a_projection_solver() {
     let e = error_of(&src);
     assert!(e.contains("`time.multirate`") && e.contains("projection"), "{e}");
 }
+
+#[test]
+fn force_blocks_must_name_walls_or_solids() {
+    let src = format!("{GOOD}\n[[force]]\nname = \"walls\"\nblocks = [\"bottom\", \"lid\"]\n");
+    let e = error_of(&src);
+    let line = line_of(&src, "blocks = [");
+    assert!(e.contains(&format!("bad.toml:{line}")), "{e}");
+    assert!(e.contains("force[0].blocks") && e.contains("`lid`") && e.contains("\"top\""), "{e}");
+    let src = format!("{GOOD}\n[[force]]\nname = \"walls\"\nblocks = []\n");
+    let e = error_of(&src);
+    assert!(e.contains("force[0].blocks") && e.contains("is empty"), "{e}");
+}

@@ -370,6 +370,34 @@ impl Validator<'_> {
                 format!("starts at {} m; expected it downstream of the inlet's end {} m by at least 3h = {need} m (flow runs along +x)", o.x[0], i.x[1]),
             ));
         }
+        for (i, f) in case.force.iter().enumerate() {
+            let loc = Loc { table: "force", index: Some(i) };
+            if f.name.is_empty() || !f.name.chars().all(|c| c.is_ascii_alphanumeric() || c == '_' || c == '-') {
+                return Err(self.err(
+                    loc,
+                    "name",
+                    "expected a non-empty name of letters, digits, _ or - (it names CSV columns)",
+                ));
+            }
+            let known: Vec<&str> =
+                case.wall.iter().map(|w| w.name.as_str()).chain(case.solid.iter().map(|s| s.name.as_str())).collect();
+            if f.blocks.is_empty() {
+                return Err(self.err(
+                    loc,
+                    "blocks",
+                    format!("is empty; expected names of [[wall]] or [[solid]] blocks, from {known:?}"),
+                ));
+            }
+            for b in &f.blocks {
+                if b.is_empty() || !known.contains(&b.as_str()) {
+                    return Err(self.err(
+                        loc,
+                        "blocks",
+                        format!("names `{b}`, which is no [[wall]] or [[solid]] block; expected one of {known:?}"),
+                    ));
+                }
+            }
+        }
         for (i, sec) in case.section.iter().enumerate() {
             let loc = Loc { table: "section", index: Some(i) };
             if !sec.x.is_finite() {

@@ -30,6 +30,9 @@ pub struct CaseFile {
     /// Cross-sections x = const whose volume rate and mean pressure go to sections.csv.
     #[serde(default)]
     pub section: Vec<SectionSpec>,
+    /// Bodies whose fluid force goes to forces.csv (`forces.rs`).
+    #[serde(default)]
+    pub force: Vec<ForceSpec>,
     #[serde(default)]
     pub solid_numerics: SolidNumericsSpec,
     #[serde(default)]
@@ -238,6 +241,15 @@ pub struct OutletSpec {
     /// Extent [x_min, x_max] (m); at least one kernel support long.
     pub x: [f64; 2],
     pub y: [f64; 2],
+}
+
+/// A body for forces.csv: the fluid's pressure and viscous force on the
+/// particles of the named `[[wall]]` and `[[solid]]` blocks, summed.
+#[derive(Clone, Debug, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct ForceSpec {
+    pub name: String,
+    pub blocks: Vec<String>,
 }
 
 /// A cross-section x = const for the volume rate Q = ∫u dy and the mean pressure.

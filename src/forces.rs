@@ -1,0 +1,141 @@
+//! The fluid's force on bodies (`[[force]]`, forces.csv): N per metre of
+//! depth, pressure and viscous parts, on the output state.
+//!
+//! Each part is the reaction of the fluid's own pair terms, so what the body
+//! feels is what the fluid loses (momentum is exchanged pair by pair):
+//!
+//! - pressure, seed eq. 25 over Δt: the fluid particle a gets
+//!   −m_b (P_a/ρ_a² + P_b/ρ_b²) ∇_a W_ab from the body particle b, so
+//!   F_b = Σ_a m_a m_b (P_a/ρ_a² + P_b/ρ_b²) ∇_a W_ab (uncorrected kernel
+//!   gradient, the fluid's form; ρ the carried densities);
+//! - viscous, seed eq. 17 with the ghost velocities of eq. 29: the reaction
+//!   −m_a a_{a←b} of the Morris term on a wall particle (`physics::viscous`),
+//!   or of the solid pair term on a coupled solid (`physics::fsi`).
+//!
+//! Per body particle a gather over its liquid neighbours, then the sum over
+//! the body in index order: independent of the thread count.
+
+use crate::boundary::walls;
+use crate::case::CaseFile;
+use crate::kernel;
+use crate::neighbours::{NeighbourList, NeighbourSearch};
+use crate::pairs::{Pairs, gather};
+use crate::physics::{Ctx, eta2, fsi, interacts};
+use crate::sim::Simulation;
+
+/// The block indices of each `[[force]]` (validated names: walls after the
+/// fluid blocks, solids after the walls, as `case::build` numbers them).
+pub fn body_blocks(case: &CaseFile) -> Vec<(String, Vec<u32>)> {
+    let (nf, nw) = (case.fluid.len(), case.wall.len());
+    case.force
+        .iter()
+        .map(|f| {
+            let ids = f
+                .blocks
+                .iter()
+                .filter_map(|b| {
+                    case.wall
+                        .iter()
+                        .position(|w| &w.name == b)
+                        .map(|k| (nf + k) as u32)
+                        .or_else(|| case.solid.iter().position(|s| &s.name == b).map(|k| (nf + nw + k) as u32))
+                })
+                .collect();
+            (f.name.clone(), ids)
+        })
+        .collect()
+}
+
+/// [Fx, Fy] of pressure and of viscosity (N/m) on each body of `bodies`.
+/// The viscous force on a coupled solid needs the surface normals of the
+/// last step (`Stepper::solid_normals`): NaN before the first step.
+pub fn forces(sim: &Simulation, bodies: &[(String, Vec<u32>)]) -> Vec<([f64; 2], [f64; 2])> {
+    let p = &sim.particles;
+    let n = p.len();
+    let domain = sim.stepper.settings.domain;
+    let beta_max = sim.stepper.settings.beta_max;
+    let mut nl = NeighbourList::default();
+    if NeighbourSearch::new().build(&p.x, &p.y, &p.h, kernel::SUPPORT, &domain, &mut nl).is_err() {
+        return vec![([f64::NAN; 2], [f64::NAN; 2]); bodies.len()];
+    }
+    let mut pairs = Pairs::default();
+    pairs.compute(&nl, &p.x, &p.y, &p.h, &domain);
+    let c = Ctx { p, nl: &nl, pairs: &pairs };
+    let normals = sim.stepper.solid_normals();
+    let normals = (normals.len() == n).then_some(normals);
+    let on_body: Vec<bool> = (0..n).map(|i| bodies.iter().any(|(_, ids)| ids.contains(&p.block[i]))).collect();
+    let mut per = vec![[0.0f64; 4]; n];
+    gather(&nl, &mut per, |b, row| if on_body[b] { particle_force(&c, normals, beta_max, b, row) } else { [0.0; 4] });
+    bodies
+        .iter()
+        .map(|(_, ids)| {
+            let mut s = [0.0; 4];
+            for (i, f) in per.iter().enumerate() {
+                if ids.contains(&p.block[i]) {
+                    for (a, v) in s.iter_mut().zip(f) {
+                        *a += v;
+                    }
+                }
+            }
+            ([s[0], s[1]], [s[2], s[3]])
+        })
+        .collect()
+}
+
+/// [pressure x, y, viscous x, y] of the fluid on body particle `b`.
+fn particle_force(
+    c: &Ctx,
+    normals: Option<&[[f64; 2]]>,
+    beta_max: f64,
+    b: usize,
+    row: std::ops::Range<usize>,
+) -> [f64; 4] {
+    let p = c.p;
+    let pb = p.p[b] / (p.rho[b] * p.rho[b]);
+    let (mut fx, mut fy) = (0.0, 0.0);
+    for k in row.clone() {
+        let a = c.nl.indices[k] as usize;
+        // Fluid only: the buffers' velocities are prescribed, not pushed.
+        if !p.is_fluid(a) || !interacts(p, a, b) {
+            continue;
+        }
+        // In b's row pairs.dx = x_b − x_a, so ∇_a W_ab = −f (dx, dy).
+        let pa = p.p[a] / (p.rho[a] * p.rho[a]);
+        let s = -p.mass[a] * p.mass[b] * (pa + pb) * c.pairs.f[k];
+        fx += s * c.pairs.dx[k];
+        fy += s * c.pairs.dy[k];
+    }
+    let visc = if p.is_solid(b) {
+        match normals {
+            Some(nrm) => {
+                let a = fsi::viscous_on_solid(c, nrm, beta_max, b, row);
+                [p.mass[b] * a[0], p.mass[b] * a[1]]
+            }
+            None => [f64::NAN; 2],
+        }
+    } else {
+        wall_viscous(c, beta_max, b, row)
+    };
+    [fx, fy, visc[0], visc[1]]
+}
+
+/// −Σ_a m_a a_{a←b} of the Morris term with the ghost velocity (eq. 29) on
+/// the fluid neighbours a of wall particle `b` (`physics::viscous`).
+fn wall_viscous(c: &Ctx, beta_max: f64, b: usize, row: std::ops::Range<usize>) -> [f64; 2] {
+    let p = c.p;
+    let (mut fx, mut fy) = (0.0, 0.0);
+    for k in row {
+        let a = c.nl.indices[k] as usize;
+        if !p.is_fluid(a) {
+            continue;
+        }
+        // The fluid's offset from the wall particle: x_a − x_b = −(dx, dy) of b's row.
+        let beta = walls::ghost_beta(p, b, -c.pairs.dx[k], -c.pairs.dy[k], beta_max);
+        let r2 = c.pairs.r2[k];
+        let xdotgrad = c.pairs.f[k] * r2;
+        let s = p.mass[b] * 2.0 * p.mu[a] * xdotgrad / (p.rho0[a] * p.rho0[b] * (r2 + eta2(c.pairs.h[k])));
+        fx -= p.mass[a] * s * beta * (p.u[a] - p.u[b]);
+        fy -= p.mass[a] * s * beta * (p.v[a] - p.v[b]);
+    }
+    [fx, fy]
+}

@@ -1,0 +1,123 @@
+//! The fluid's force on bodies (`forces.rs`, `[[force]]`, forces.csv).
+
+use sphfsi::Simulation;
+
+const L: f64 = 1.0e-3;
+const NU: f64 = 1.0e-6;
+const RHO: f64 = 1000.0;
+
+/// A channel of width L between two named walls, periodic along x (10 dx
+/// long), with a body force (gx, gy); n particles across.
+fn channel(n: usize, gx: f64, gy: f64) -> (Simulation, f64) {
+    let dx = L / n as f64;
+    let lx = 10.0 * dx;
+    let w = 3.0 * dx;
+    let src = format!(
+        r#"
+[materials.water]
+density = {RHO}
+viscosity = {mu:e}
+[particles]
+dx = {dx:e}
+[domain]
+periodic_x = [0.0, {lx:e}]
+[[fluid]]
+material = "water"
+x = [0.0, {lx:e}]
+y = [0.0, {L:e}]
+[[wall]]
+name = "bottom"
+material = "water"
+x = [0.0, {lx:e}]
+y = [{ym:e}, 0.0]
+[[wall]]
+name = "top"
+material = "water"
+x = [0.0, {lx:e}]
+y = [{L:e}, {yp:e}]
+[body_force]
+x = {gx:e}
+y = {gy:e}
+[time]
+t_end = 1.0
+[[force]]
+name = "bottom"
+blocks = ["bottom"]
+[[force]]
+name = "walls"
+blocks = ["bottom", "top"]
+"#,
+        mu = RHO * NU,
+        ym = -w,
+        yp = L + w,
+    );
+    let c = sphfsi::case::parse(&src, "forces.toml").unwrap();
+    (Simulation::new(c, "forces.toml", &src).unwrap(), lx)
+}
+
+/// Wall shear stress of the start-up Poiseuille flow (Morris et al. 1997):
+/// τ_w = μ ∂u/∂y at y = 0 = ρ F [L/2 − Σ_k 4L/(π² k²) exp(−k²π²νt/L²)], k odd.
+fn wall_shear(f: f64, t: f64) -> f64 {
+    let pi = std::f64::consts::PI;
+    let mut s = L / 2.0;
+    for n in 0..20000 {
+        let k = (2 * n + 1) as f64;
+        s -= 4.0 * L / (pi * pi * k * k) * (-(k * k) * pi * pi * NU * t / (L * L)).exp();
+    }
+    RHO * f * s
+}
+
+#[test]
+fn viscous_force_on_the_walls_of_a_poiseuille_flow() {
+    let f = 1.0e-4;
+    let (mut sim, lx) = channel(20, f, 0.0);
+    let bodies = sphfsi::forces::body_blocks(&sim.case);
+    for t in [0.05, 0.1, 0.25, 0.5, 1.0] {
+        sim.advance_to(t, |_| {}).unwrap();
+        let r = sphfsi::forces::forces(&sim, &bodies);
+        let (bottom, walls) = (r[0], r[1]);
+        let exact = wall_shear(f, t) * lx;
+        eprintln!(
+            "t = {t}: bottom viscous Fx = {:.4e} (exact {exact:.4e}, {:+.3} %), pressure Fx {:.2e}; both walls {:.4e} of 2x exact",
+            bottom.1[0],
+            100.0 * (bottom.1[0] / exact - 1.0),
+            bottom.0[0],
+            walls.1[0] / (2.0 * exact)
+        );
+        // Measured at 20 across: -0.59 % at t = 0.05 s (νt/L² = 0.05), -0.001 % steady.
+        assert!((bottom.1[0] / exact - 1.0).abs() < 0.01, "t = {t}: {:e} N/m against {exact:e}", bottom.1[0]);
+        assert!(bottom.0[0].abs() < 1e-6 * exact, "pressure Fx {:e} N/m in a periodic channel", bottom.0[0]);
+    }
+    // Steady: the walls hold the fluid against the body force, Σ F = M f.
+    let r = sphfsi::forces::forces(&sim, &bodies);
+    let m = RHO * L * lx;
+    assert!((r[1].1[0] / (m * f) - 1.0).abs() < 1e-3, "walls {:e} N/m against M f = {:e}", r[1].1[0], m * f);
+}
+
+#[test]
+fn pressure_force_of_a_fluid_at_rest_under_gravity() {
+    let g = -1.0e-4;
+    let (mut sim, lx) = channel(20, 0.0, g);
+    let bodies = sphfsi::forces::body_blocks(&sim.case);
+    let weight = RHO * L * lx * g;
+    for t in [0.01, 0.1, 0.5] {
+        sim.advance_to(t, |_| {}).unwrap();
+        let r = sphfsi::forces::forces(&sim, &bodies);
+        let (bottom, walls) = (r[0], r[1]);
+        eprintln!(
+            "t = {t}: walls pressure Fy = {:.5e} (weight {weight:.5e}, {:+.3} %), bottom {:.4e}, viscous {:.2e}, max speed {:.2e}",
+            walls.0[1],
+            100.0 * (walls.0[1] / weight - 1.0),
+            bottom.0[1],
+            walls.1[1],
+            sim.max_speed()
+        );
+        // The walls carry the weight: pressure and viscous parts together to
+        // round-off of the momentum exchange; the pressure part alone measured
+        // −0.96 % short (a 1.3e-8 m/s residual flow takes the rest).
+        let total = walls.0[1] + walls.1[1];
+        eprintln!("  pressure + viscous {:+.2e} of the weight", total / weight - 1.0);
+        assert!((total / weight - 1.0).abs() < 1e-3, "t = {t}: walls {total:e} N/m against the weight {weight:e}");
+        assert!((walls.0[1] / weight - 1.0).abs() < 0.02, "t = {t}: pressure {:e} N/m", walls.0[1]);
+    }
+}
