@@ -9,6 +9,8 @@ For each whole pulse [k T, (k+1) T] covered by RUN_DIR/channel.csv it prints:
   mode faster than half the output rate), as a fraction of the mean volume per pulse 2 R0 A T
   (2 R0 and A from RUN_DIR/case.toml's [inlet]);
 - the change of the control-volume mass and of the total fluid mass over the pulse (fraction);
+- the CV mass change over rho0 less (in - out), over 2 R0 A T: what the section volumes do not
+  account for (the sections stand 3 mm inside the CV's ends, so it is not zero);
 - per solid tracer (the *_w columns, > 0 away from the axis) the peak |w|;
 - with two such tracers, the mirror asymmetry max|w_1 - w_2| / max(|w_1|, |w_2|) over the pulse;
 - the fast part of w: w less its moving average over 9 outputs, as an rms (the wall's own modes).
@@ -43,6 +45,7 @@ def main():
         fail(f"{case_path}: no [inlet]: not a channel case")
     vel = inlet.get("velocity")
     height = float(inlet["y"][1]) - float(inlet["y"][0])
+    rho0 = float(case["materials"][inlet["material"]]["density"])
     mean = float(vel["a"]) if isinstance(vel, dict) else float(vel)
     period = a.period or (float(vel.get("period", 0.0)) if isinstance(vel, dict) else 0.0)
     if not period > 0:
@@ -69,7 +72,7 @@ def main():
     per_pulse = height * mean * period
     print(f"{path}: pulses of T = {period} s from t = {a.t0} s; 2 R0 A T = {per_pulse:.4e} m²; "
           f"volumes {vols[0]} - {vols[-1]}")
-    head = f"{'pulse':>5} {'t0':>6} {'t1':>6} {'in-out':>9} {'CV mass':>10} {'fluid mass':>10}"
+    head = f"{'pulse':>5} {'t0':>6} {'t1':>6} {'in-out':>9} {'CV mass':>10} {'fluid mass':>10} {'CV-(in-out)':>11}"
     for c in ws:
         head += f" {'peak ' + c:>16} {'fast rms':>9}"
     if len(ws) == 2:
@@ -87,7 +90,8 @@ def main():
         d = lambda c: col[c][i1] - col[c][i0]  # noqa: E731
         line = (f"{k + 1:>5} {t0:>6.2f} {t1:>6.2f} {(d(vols[0]) - d(vols[-1])) / per_pulse:>+9.2%} "
                 f"{d('control_volume_mass') / col['control_volume_mass'][i0]:>+10.3%} "
-                f"{d('fluid_mass') / col['fluid_mass'][i0]:>+10.3%}")
+                f"{d('fluid_mass') / col['fluid_mass'][i0]:>+10.3%} "
+                f"{(d('control_volume_mass') / rho0 - d(vols[0]) + d(vols[-1])) / per_pulse:>+11.2%}")
         span = range(i0, i1 + 1)
         for c in ws:
             peak = max(abs(col[c][i]) for i in span)

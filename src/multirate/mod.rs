@@ -36,6 +36,15 @@
 //! for every ω Δt and M/m tried (0.1 ≤ ω Δt ≤ 100, 1 ≤ M/m ≤ 50). What remains
 //! is a first-order error in Δt of the held pressure (measured against the
 //! single-rate run in `tests/fsi.rs` and in the closing note of issue 7).
+//!
+//! The same model, and one with a second, stiff wall mode (20 kHz) sharing
+//! the fluid's pressure, loses energy under this scheme, more at larger n
+//! (amplitude −0.6, −1.8, −6.2 % per period of a 57 Hz coupled mode at n = 10,
+//! 30, 100). The seed channel's wall mode at 57 Hz does the opposite at large
+//! caps: it grows ≈ 1.2 % per period at n = 100 and decays ≈ 3 % at 30
+//! (`cases/pulsatile_channel.toml`). What feeds it lies outside these models
+//! (the fluid's positions, the pair geometry held over the step); the cap is
+//! chosen by measurement.
 
 // The per-particle updates touch several arrays at one index.
 #![allow(clippy::needless_range_loop)]
