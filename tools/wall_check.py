@@ -4,7 +4,8 @@
 Usage: wall_check.py RUN_DIR [--csv FILE]
 For every frame of RUN_DIR/particles.pvd it prints and writes (default RUN_DIR/wall_check.csv):
 - the mid-span displacement of the fluid-facing surface of the bottom and top walls (w > 0 outward),
-  and their mirror asymmetry |w_top - w_bottom| / max(|w|);
+  and their mirror asymmetry |w_top - w_bottom| / max(|w|) of that frame (large where w passes
+  through zero; tools/pulse_balance.py gives it over the pulse's peak instead);
 - the beam estimate: the clamped-clamped plate E' I w'''' = q(x) (plane strain, E' = 2G/(1 - nu),
   I = t^3/12, w = w' = 0 at the clamps), solved by finite differences under the load q(x) that the
   run computes: the mean pressure of the fluid particles within one fluid spacing of each wall's surface,
