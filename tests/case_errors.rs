@@ -233,3 +233,10 @@ fn force_blocks_must_name_walls_or_solids() {
     let e = error_of(&src);
     assert!(e.contains("force[0].blocks") && e.contains("is empty"), "{e}");
 }
+
+#[test]
+fn a_wall_circle_must_fit_its_block() {
+    let src = GOOD.replace("y = [1.0e-3, 1.075e-3]", "y = [1.0e-3, 1.075e-3]\ncircle = [2.5e-4, 1.04e-3, 2.0e-4]");
+    let e = error_of(&src);
+    assert!(e.contains("wall[1].circle") && e.contains("inside the block"), "{e}");
+}

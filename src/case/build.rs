@@ -61,6 +61,15 @@ fn nearest_face(faces: &[([f64; 2], f64)], x: f64, y: f64) -> ([f64; 2], f64) {
     (n, depth.max(0.0))
 }
 
+/// The outward radial normal of a circle [x_c, y_c, r] at (x, y) inside it,
+/// and the depth r − |x − x_c| of the point below its surface.
+fn radial([xc, yc, r]: [f64; 3], x: f64, y: f64) -> ([f64; 2], f64) {
+    let (dx, dy) = (x - xc, y - yc);
+    let d = dx.hypot(dy);
+    let n = if d > 0.0 { [dx / d, dy / d] } else { [1.0, 0.0] };
+    (n, (r - d).max(0.0))
+}
+
 fn fluid_faces(w: &Rect, fluids: &[FluidBlock], domain: &Domain, tol: f64) -> Vec<([f64; 2], f64)> {
     let mut out = Vec::new();
     let overlaps = |a: [f64; 2], b: [f64; 2], axis: usize| {
@@ -172,12 +181,21 @@ pub fn particles(case: &CaseFile) -> Result<Particles, WallNormalError> {
         i
     };
     let ob = open_boundaries(case);
+    // Cylinders (walls and solids with a `circle`) inside fluid blocks: the
+    // fluid leaves out the lattice points the circle keeps.
+    let circles: Vec<[f64; 3]> =
+        case.wall.iter().filter_map(|w| w.circle).chain(case.solid.iter().filter_map(|s| s.circle)).collect();
+    let in_circle = |x: f64, y: f64| circles.iter().any(|&[xc, yc, r]| (x - xc).hypot(y - yc) <= r);
     for (bi, f) in case.fluid.iter().enumerate() {
         let m = &case.materials[&f.material];
         let (eu, ev, ep) = (value(&f.velocity[0]), value(&f.velocity[1]), value(&f.pressure));
         let mut rnd = Lcg(0x5eed_0000 + bi as u64);
         for (x, y) in lattice(f.x, f.y, dx) {
-            let (x, y) = (x + f.perturb * dx * rnd.next_centered(), y + f.perturb * dx * rnd.next_centered());
+            let (px, py) = (rnd.next_centered(), rnd.next_centered());
+            if in_circle(x, y) {
+                continue;
+            }
+            let (x, y) = (x + f.perturb * dx * px, y + f.perturb * dx * py);
             let i = add(&mut p, x, y, m, Kind::Fluid, mat_index(&f.material), bi as u32);
             [p.u[i], p.v[i]] =
                 if f.inlet_profile { ob.inlet_velocity(&p, i, 0.0, &[]) } else { [eu.eval(x, y), ev.eval(x, y)] };
@@ -237,7 +255,10 @@ pub fn particles(case: &CaseFile) -> Result<Particles, WallNormalError> {
             p.h[i] = sdx * case.particles.h_over_dx;
             p.shear[i] = m.shear_modulus.unwrap_or(0.0);
             p.bulk[i] = m.bulk_modulus.unwrap_or(0.0);
-            let (n, depth) = nearest_face(&faces, x, y);
+            let (n, depth) = match b.circle {
+                Some(c) => radial(c, x, y),
+                None => nearest_face(&faces, x, y),
+            };
             p.wall_nx[i] = n[0];
             p.wall_ny[i] = n[1];
             p.wall_depth[i] = depth;
@@ -266,15 +287,19 @@ pub fn particles(case: &CaseFile) -> Result<Particles, WallNormalError> {
             }
             None => fluid_faces(&Rect { x: w.x, y: w.y }, &liquid, &dom, 1e-6 * dx),
         };
-        if faces.is_empty() {
+        if faces.is_empty() && w.circle.is_none() {
             return Err(WallNormalError { index: wi, name: w.name.clone() });
         }
-        for (x, y) in lattice(w.x, w.y, dx) {
+        let keep = |x: f64, y: f64| w.circle.is_none_or(|[xc, yc, r]| (x - xc).hypot(y - yc) <= r);
+        for (x, y) in lattice(w.x, w.y, dx).filter(|&(x, y)| keep(x, y)) {
             let i = add(&mut p, x, y, m, Kind::Wall, mat_index(&w.material), (nf + wi) as u32);
             p.u[i] = w.velocity[0];
             p.v[i] = w.velocity[1];
-            // Nearest fluid-facing face.
-            let (n, depth) = nearest_face(&faces, x, y);
+            // Nearest fluid-facing face (radial on a circle).
+            let (n, depth) = match w.circle {
+                Some(c) => radial(c, x, y),
+                None => nearest_face(&faces, x, y),
+            };
             p.wall_nx[i] = n[0];
             p.wall_ny[i] = n[1];
             p.wall_depth[i] = depth;

@@ -96,6 +96,28 @@ impl Validator<'_> {
         }
     }
 
+    fn circle_in_block(
+        &self,
+        loc: Loc,
+        [xc, yc, r]: [f64; 3],
+        x: [f64; 2],
+        y: [f64; 2],
+        dx: f64,
+    ) -> Result<(), CaseError> {
+        let inside = xc - r >= x[0] - 1e-12 && xc + r <= x[1] + 1e-12;
+        let inside = inside && yc - r >= y[0] - 1e-12 && yc + r <= y[1] + 1e-12;
+        if !(xc.is_finite() && yc.is_finite() && r.is_finite() && r >= 2.0 * dx && inside) {
+            return Err(self.err(
+                loc,
+                "circle",
+                format!(
+                    "[{xc}, {yc}, {r}]: expected [x_c, y_c, r] (m) with r ≥ 2 dx, inside the block's x and y ranges"
+                ),
+            ));
+        }
+        Ok(())
+    }
+
     fn positive(&self, loc: Loc, key: &str, v: f64, unit: &str) -> Result<(), CaseError> {
         if !(v.is_finite() && v > 0.0) {
             return Err(self.err(loc, key, format!("is {v}; expected a positive number ({unit})")));
@@ -207,6 +229,15 @@ impl Validator<'_> {
             }
         }
         let mut rects: Vec<(String, Loc, [f64; 2], [f64; 2])> = Vec::new();
+        // Per rect: a fluid block, a circle (wall or solid), or another block.
+        // A circle may sit inside a fluid block, which leaves it out.
+        #[derive(PartialEq, Clone, Copy)]
+        enum Role {
+            Fluid,
+            Circle,
+            Other,
+        }
+        let mut roles: Vec<Role> = Vec::new();
         for (i, f) in case.fluid.iter().enumerate() {
             let loc = Loc { table: "fluid", index: Some(i) };
             self.material(case, loc, &f.material)?;
@@ -228,6 +259,7 @@ impl Validator<'_> {
                 Expr::parse(s).map_err(|e| self.err(loc, "pressure", e))?;
             }
             rects.push((format!("fluid[{i}] `{}`", f.name), loc, f.x, f.y));
+            roles.push(Role::Fluid);
         }
         for (i, w) in case.wall.iter().enumerate() {
             let loc = Loc { table: "wall", index: Some(i) };
@@ -243,9 +275,15 @@ impl Validator<'_> {
                     return Err(self.err(loc, "normal", format!("is {nrm:?}; expected a unit vector")));
                 }
             }
+            if let Some(c) = w.circle {
+                self.circle_in_block(loc, c, w.x, w.y, dx)?;
+                if w.normal.is_some() {
+                    return Err(self.err(loc, "normal", "a circle's normals are radial; expected no `normal`"));
+                }
+            }
             let thick = (w.x[1] - w.x[0]).min(w.y[1] - w.y[0]);
             let need = kernel::SUPPORT * h;
-            if thick < need - 1e-9 * need {
+            if w.circle.is_none() && thick < need - 1e-9 * need {
                 let layers = (thick / dx).round();
                 return Err(self.err(
                     loc,
@@ -257,6 +295,7 @@ impl Validator<'_> {
                 ));
             }
             rects.push((format!("wall[{i}] `{}`", w.name), loc, w.x, w.y));
+            roles.push(if w.circle.is_some() { Role::Circle } else { Role::Other });
         }
         for (i, b) in case.solid.iter().enumerate() {
             let loc = Loc { table: "solid", index: Some(i) };
@@ -286,20 +325,11 @@ impl Validator<'_> {
                     ));
                 }
             }
-            if let Some([xc, yc, r]) = b.circle {
-                let inside = xc - r >= b.x[0] - 1e-12 && xc + r <= b.x[1] + 1e-12;
-                let inside = inside && yc - r >= b.y[0] - 1e-12 && yc + r <= b.y[1] + 1e-12;
-                if !(xc.is_finite() && yc.is_finite() && r.is_finite() && r >= 2.0 * sdx && inside) {
-                    return Err(self.err(
-                        loc,
-                        "circle",
-                        format!(
-                            "[{xc}, {yc}, {r}]: expected [x_c, y_c, r] (m) with r ≥ 2 dx, inside the block's x and y ranges"
-                        ),
-                    ));
-                }
+            if let Some(c) = b.circle {
+                self.circle_in_block(loc, c, b.x, b.y, sdx)?;
             }
             rects.push((format!("solid[{i}] `{}`", b.name), loc, b.x, b.y));
+            roles.push(if b.circle.is_some() { Role::Circle } else { Role::Other });
         }
         let need = kernel::SUPPORT * h;
         let buffers = [
@@ -337,6 +367,7 @@ impl Validator<'_> {
                 ));
             }
             rects.push((format!("[{table}]"), loc, x, y));
+            roles.push(Role::Other);
         }
         if let Some(b) = &case.inlet {
             if !signal_ok(b.velocity) {
@@ -424,6 +455,10 @@ impl Validator<'_> {
         let tol = 1e-9 * dx;
         for i in 0..rects.len() {
             for j in 0..i {
+                let pair = [roles[i], roles[j]];
+                if pair.contains(&Role::Fluid) && pair.contains(&Role::Circle) {
+                    continue;
+                }
                 let (a, b) = (&rects[i], &rects[j]);
                 let ox = a.2[1].min(b.2[1]) - a.2[0].max(b.2[0]);
                 let oy = a.3[1].min(b.3[1]) - a.3[0].max(b.3[0]);

@@ -161,6 +161,11 @@ pub struct WallBlock {
     pub velocity: [f64; 2],
     /// Unit normal of the fluid-facing surface; detected from the fluid blocks when absent.
     pub normal: Option<[f64; 2]>,
+    /// A cylinder: keep only the lattice points inside this circle [x_c, y_c, r]
+    /// (m); its normals are radial. It may sit inside a fluid block, which then
+    /// leaves out the points inside the circle.
+    #[serde(default)]
+    pub circle: Option<[f64; 3]>,
 }
 
 /// An elastic body: a rectangle of solid particles, with clamped sub-regions.

@@ -1,0 +1,134 @@
+//! A rigid cylinder (`[[wall]] circle`) in a doubly periodic box of fluid
+//! driven by a body force: a square array of cylinders.
+
+use sphfsi::Simulation;
+use sphfsi::particles::Kind;
+
+const L: f64 = 1.0e-3;
+const R: f64 = 0.2e-3;
+const NU: f64 = 1.0e-6;
+const RHO: f64 = 1000.0;
+const G: f64 = 1.0e-4;
+
+fn case(n: usize) -> Simulation {
+    let dx = L / n as f64;
+    let src = format!(
+        r#"
+[materials.water]
+density = {RHO}
+viscosity = {mu:e}
+[particles]
+dx = {dx:e}
+[domain]
+periodic_x = [0.0, {L:e}]
+periodic_y = [0.0, {L:e}]
+[[fluid]]
+material = "water"
+x = [0.0, {L:e}]
+y = [0.0, {L:e}]
+[[wall]]
+name = "cylinder"
+material = "water"
+x = [{a:e}, {b:e}]
+y = [{a:e}, {b:e}]
+circle = [{c:e}, {c:e}, {R:e}]
+[body_force]
+x = {G:e}
+[time]
+t_end = 1.0
+[pressure]
+solver = "cg"
+[[force]]
+name = "cylinder"
+blocks = ["cylinder"]
+"#,
+        mu = RHO * NU,
+        a = 0.3 * L,
+        b = 0.7 * L,
+        c = 0.5 * L,
+    );
+    let c = sphfsi::case::parse(&src, "cylinder.toml").unwrap();
+    Simulation::new(c, "cylinder.toml", &src).unwrap()
+}
+
+#[test]
+fn the_cylinder_cuts_its_disc_out_of_the_fluid() {
+    let n = 20;
+    let sim = case(n);
+    let p = &sim.particles;
+    let c = 0.5 * L;
+    assert_eq!(p.len(), n * n, "fluid and cylinder partition the lattice");
+    let mut walls = 0;
+    for i in 0..p.len() {
+        let d = (p.x[i] - c).hypot(p.y[i] - c);
+        match p.kind_of(i) {
+            Kind::Fluid => assert!(d > R, "fluid id {} at r = {d:e}", p.id[i]),
+            Kind::Wall => {
+                walls += 1;
+                assert!(d <= R);
+                let (nx, ny) = (p.wall_nx[i], p.wall_ny[i]);
+                assert!((nx.hypot(ny) - 1.0).abs() < 1e-12);
+                assert!(((p.x[i] - c) * ny - (p.y[i] - c) * nx).abs() < 1e-12 * L, "normal not radial");
+                assert!((p.wall_depth[i] - (R - d)).abs() < 1e-15);
+            }
+            k => panic!("unexpected kind {k:?}"),
+        }
+    }
+    assert!(walls > 0);
+}
+
+/// In the periodic box the cylinder alone holds the fluid against the body
+/// force: at steady state its drag is the fluid's M g.
+#[test]
+fn steady_drag_of_a_square_array_balances_the_body_force() {
+    drag_of_a_square_array(20, &[0.1, 0.3, 1.0]);
+}
+
+/// The same at 40 across (the cylinder 16 spacings wide), for the permeability.
+/// Measured F/(μU): 25.36 at 20 across, 26.00 at 40, against Sangani & Acrivos
+/// (1982) 30.30 at c = 0.126 (−16 %, −14 %): the drag of a curved no-slip
+/// wall is low and converges slowly (issue 8 needs it within 5 %).
+#[test]
+#[ignore]
+fn drag_of_a_square_array_at_40_across() {
+    drag_of_a_square_array(40, &[0.5, 1.0]);
+}
+
+fn drag_of_a_square_array(n: usize, times: &[f64]) -> f64 {
+    let mut sim = case(n);
+    let bodies = sphfsi::forces::body_blocks(&sim.case);
+    let m = sim.fluid_mass();
+    let mut k_sph = 0.0;
+    for &t in times {
+        sim.advance_to(t, |_| {}).unwrap();
+        let f = sphfsi::forces::forces(&sim, &bodies)[0];
+        let p = &sim.particles;
+        let (mut q, mut vol) = (0.0, 0.0);
+        for i in 0..p.len() {
+            if p.is_fluid(i) {
+                q += p.mass[i] / p.rho0[i] * p.u[i];
+                vol += p.mass[i] / p.rho0[i];
+            }
+        }
+        let fx = f.0[0] + f.1[0];
+        // Sangani & Acrivos (1982), square array, drag per length over μ U
+        // with U the superficial velocity Q/L²; c = π R²/L².
+        let cc = std::f64::consts::PI * R * R / (L * L);
+        let k = 4.0 * std::f64::consts::PI / (-0.5 * cc.ln() - 0.738 + cc - 0.887 * cc * cc + 2.039 * cc.powi(3));
+        let u_sup = q / (L * L);
+        eprintln!(
+            "t = {t}: drag {fx:.4e} N/m (pressure {:.3e}, viscous {:.3e}) of M g {:.4e}: {:+.3} %; F/(mu U) = {:.3} vs Sangani-Acrivos {k:.3}; fluid volume {vol:.4e}",
+            f.0[0],
+            f.1[0],
+            m * G,
+            100.0 * (fx / (m * G) - 1.0),
+            fx / (RHO * NU * u_sup)
+        );
+        k_sph = fx / (RHO * NU * u_sup);
+        if t >= 1.0 {
+            // Steady (νt/L² = 1): the exchange of momentum is exact pair by pair.
+            assert!((fx / (m * G) - 1.0).abs() < 1e-4, "drag {fx:e} N/m against M g {:e}", m * G);
+        }
+    }
+    k_sph
+}
