@@ -115,7 +115,24 @@ pub fn incompatible_changes(old: &CaseFile, new: &CaseFile) -> Vec<&'static str>
         ($($f:ident),*) => { $( if old.$f != n.$f { out.push(stringify!($f)); } )* };
     }
     n.analytic = old.analytic;
-    cmp!(materials, particles, domain, fluid, wall, walls, body_force, time, pressure, shifting, output, probe);
+    cmp!(
+        materials,
+        particles,
+        domain,
+        fluid,
+        wall,
+        walls,
+        solid,
+        solid_numerics,
+        inlet,
+        outlet,
+        body_force,
+        time,
+        pressure,
+        shifting,
+        output,
+        probe
+    );
     out
 }
 

@@ -261,3 +261,26 @@ fn resume_with_a_coarser_output_cadence_goes_on_at_the_next_slot() {
     assert!((after[0] - 0.15).abs() < 1e-9 && (after[1] - 0.2).abs() < 1e-9, "{times:?}");
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// A restart may not change the bodies or the open boundaries: the state in
+/// the checkpoint was built from them (solids, their numerics, the inlet and
+/// the outlet used to pass unchecked).
+#[test]
+fn restart_refuses_changed_solids_and_buffers() {
+    let src =
+        std::fs::read_to_string(std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("cases/pulsatile_channel.toml"))
+            .unwrap();
+    let old = sphfsi::case::parse(&src, "old.toml").unwrap();
+    for (from, to, key) in [
+        ("shear_modulus = 1.5e6", "shear_modulus = 1.0e6", "materials"),
+        ("clamp = [[-0.003, 0.0, -0.018, -0.015]", "clamp = [[-0.003, 0.001, -0.018, -0.015]", "solid"),
+        ("formulation = \"total-lagrangian\"", "formulation = \"total-lagrangian\"\nalpha = 0.5", "solid_numerics"),
+        ("profile = \"womersley\"", "profile = \"parabolic\"", "inlet"),
+        ("x = [0.103, 0.110]", "x = [0.104, 0.110]", "outlet"),
+    ] {
+        assert!(src.contains(from), "{from}");
+        let new = sphfsi::case::parse(&src.replacen(from, to, 1), "new.toml").unwrap();
+        let bad = sphfsi::checkpoint::incompatible_changes(&old, &new);
+        assert!(bad.contains(&key), "{from} -> {to}: {bad:?}");
+    }
+}
