@@ -67,16 +67,12 @@ pub fn outward_displacement(p: &Particles, i: usize, y_axis: f64) -> Option<f64>
 mod tests {
     use super::*;
 
-    /// A uniform stream u on a unit lattice: Q = u·H exactly (the tent filter
-    /// sums to one on a lattice of spacing w/k), so V = u·H·t.
-    #[test]
-    fn volume_of_a_uniform_stream() {
+    /// nx × ny fluid particles of unit mass and density on a unit lattice, all at speed u.
+    fn stream(nx: usize, ny: usize, u: f64) -> Particles {
         let mut p = Particles::default();
-        let (n, u) = (20usize, 0.3);
-        for j in 0..4 {
-            for i in 0..n {
-                p.push_zeroed();
-                let k = p.len() - 1;
+        for j in 0..ny {
+            for i in 0..nx {
+                let k = p.push_zeroed();
                 p.x[k] = i as f64 + 0.5;
                 p.y[k] = j as f64 + 0.5;
                 p.mass[k] = 1.0;
@@ -85,6 +81,15 @@ mod tests {
                 p.kind[k] = Kind::Fluid as u32;
             }
         }
+        p
+    }
+
+    /// A uniform stream u on a unit lattice: Q = u·H exactly (the tent filter
+    /// sums to one on a lattice of spacing w/k), so V = u·H·t.
+    #[test]
+    fn volume_of_a_uniform_stream() {
+        let u = 0.3;
+        let p = stream(20, 4, u);
         let mut s = SectionVolumes::new(vec![10.0], 2.0, &p);
         for _ in 0..7 {
             s.advance(&p, 0.25);
@@ -96,18 +101,7 @@ mod tests {
     /// A rate that grows linearly in time is integrated exactly.
     #[test]
     fn trapezoid_is_exact_for_a_linear_rate() {
-        let mut p = Particles::default();
-        for j in 0..2 {
-            for i in 0..12 {
-                p.push_zeroed();
-                let k = p.len() - 1;
-                p.x[k] = i as f64 + 0.5;
-                p.y[k] = j as f64 + 0.5;
-                p.mass[k] = 1.0;
-                p.rho0[k] = 1.0;
-                p.kind[k] = Kind::Fluid as u32;
-            }
-        }
+        let mut p = stream(12, 2, 0.0);
         let mut s = SectionVolumes::new(vec![6.0], 2.0, &p);
         let dt = 0.1;
         for step in 1..=10 {
