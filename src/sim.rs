@@ -215,7 +215,7 @@ impl Simulation {
         self.multirate?;
         let dt = self.next_dt();
         Some(format!(
-            "multi-rate: step {dt:.4e} s (the fluid's own, at most {} elastic steps), {} solid sub-steps per step",
+            "multi-rate: step {dt:.4e} s (the limits but the elastic one, at most {} elastic steps), {} solid sub-steps per step",
             self.case.time.max_substeps.map_or("any number of".to_string(), |c| c.to_string()),
             self.substeps(dt)
         ))

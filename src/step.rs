@@ -45,8 +45,9 @@ pub struct StepSettings {
     pub difference_gradient: bool,
     /// Skin of the neighbour list as a fraction of the support (`verlet`; 0: off).
     pub neighbour_skin: f64,
-    /// Multi-rate stepping of coupled solids (`multirate`): the step is the
-    /// fluid's, the solids take `substeps` sub-steps of it.
+    /// Multi-rate stepping of total-Lagrangian solids (`multirate`): the step
+    /// is the fluid's (solids alone: `max_substeps` elastic steps), the
+    /// solids take `substeps` sub-steps of it.
     pub multirate: bool,
 }
 
@@ -183,7 +184,7 @@ impl Stepper {
     /// Advances `p` from t to t + dt. `step` is the index of this step.
     /// `shift_fraction` (≤ 1) scales the shift: the elastic limit over the
     /// fluid's own when the former binds (`shifting`), else 1. With
-    /// `settings.multirate`, coupled solids take `substeps` sub-steps.
+    /// `settings.multirate`, total-Lagrangian solids take `substeps` sub-steps.
     pub fn advance(
         &mut self,
         p: &mut Particles,
@@ -270,8 +271,8 @@ impl Stepper {
         //    provisional velocity (eq. 18). Walls and clamped solids keep their
         //    prescribed velocity.
         let has_solid = p.kind.contains(&(Kind::Solid as u32));
-        // Multi-rate stepping of the coupled solids (multirate.rs).
-        let mr = coupled && self.settings.multirate;
+        // Multi-rate stepping of the total-Lagrangian solids, coupled or alone (multirate.rs).
+        let mr = tl && self.settings.multirate;
         {
             let _g = tracing::info_span!("prediction").entered();
             let c = Ctx { p, nl: &self.nl, pairs: &self.pairs };
@@ -318,13 +319,16 @@ impl Stepper {
                     }
                 }
                 let pk1 = &s.pk1;
-                gather(&r.nl, &mut s.acc0, |a, row| {
-                    if quadratic {
-                        total_lagrangian::acceleration_quadratic(&c0, pk1, qw, a, row)
-                    } else {
-                        total_lagrangian::acceleration(&c0, pk1, bmat, a, row)
-                    }
-                });
+                if !mr {
+                    // Multi-rate: the sub-steps take the elastic force.
+                    gather(&r.nl, &mut s.acc0, |a, row| {
+                        if quadratic {
+                            total_lagrangian::acceleration_quadratic(&c0, pk1, qw, a, row)
+                        } else {
+                            total_lagrangian::acceleration(&c0, pk1, bmat, a, row)
+                        }
+                    });
+                }
                 if coupled {
                     // Current surface normals (Nanson), for the no-slip condition.
                     s.normals.resize(n, [0.0; 2]);
@@ -409,8 +413,7 @@ impl Stepper {
                 &num,
                 &s.sound,
                 &s.held,
-                dt,
-                substeps,
+                (dt, substeps, coupled),
                 &mut s.u_t,
                 &mut s.v_t,
             );

@@ -208,12 +208,20 @@ fn open_boundary_errors_name_the_key() {
 }
 
 #[test]
-fn multirate_needs_fluid_and_solids_and_a_projection_solver() {
+fn multirate_needs_solids_and_a_projection_solver() {
     // poiseuille.toml has fluid and rigid walls only.
     let src = GOOD.replace("[time]\n", "[time]\nmultirate = true\n");
     let e = error_of(&src);
     assert!(e.starts_with("bad.toml") && e.contains("`time.multirate`"), "{e}");
-    assert!(e.contains("[[fluid]] and [[solid]]"), "{e}");
+    assert!(e.contains("needs a [[solid]] block"), "{e}");
+    // Solids alone: a cap on the sub-steps (the step has no fluid limit) and the total-Lagrangian model.
+    let plate = include_str!("../cases/oscillating_plate.toml");
+    let src = plate.replace("max_substeps = 30\n", "");
+    let e = error_of(&src);
+    assert!(e.contains("`time.multirate`") && e.contains("max_substeps"), "{e}");
+    let src = plate.replace("formulation = \"total-lagrangian\"", "formulation = \"jaumann\"");
+    let e = error_of(&src);
+    assert!(e.contains("`solid_numerics.formulation`") && e.contains("multirate = true"), "{e}");
     let fsi = include_str!("../cases/elastic_block_in_water.toml");
     let src = fsi.replace("[time]\n", "[time]\nmultirate = true\nmax_substeps = 0\n");
     let e = error_of(&src);

@@ -73,6 +73,9 @@ fn spin(dx: f64, tl: bool) -> (f64, f64, f64) {
     let mut edits = vec![("dx = 0.002", dxs.as_str())];
     if tl {
         edits.push(TL);
+        // Multi-rate, 30 elastic sub-steps per step (`multirate::frozen_viscosity`).
+        // Single-rate at dx = 4 mm: 2.00e-15, 0.048 and 1.599 for the three figures.
+        edits.push(("[time]\n", "[time]\nmultirate = true\nmax_substeps = 30\n"));
     }
     let mut s = sim("spinning_disc.toml", &edits);
     let (rho, omega, r, nu) = (1000.0, 20.0 * std::f64::consts::PI, 0.05, 0.3975);

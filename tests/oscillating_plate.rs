@@ -17,6 +17,12 @@
 //! 0.64 dx after 0.6 s): the artificial stress stiffens it. Its tests are
 //! `#[ignore]`d and fail the bound at 2 and 4 mm.
 
+//!
+//! The case file steps the solid multi-rate (`max_substeps = 30`: the
+//! neighbours and per-step phases once per 30 elastic sub-steps); the test
+//! `multirate_solid_alone_follows_single_rate` holds it to the single-rate path.
+//! The Jaumann runs are single-rate.
+
 use sphfsi::Simulation;
 use std::path::Path;
 
@@ -28,16 +34,27 @@ struct PlateRun {
     min_distance_over_dx: f64,
 }
 
-fn run_plate(dx: f64, t_end: f64, tl: bool) -> PlateRun {
+/// The case file at spacing `dx`, total-Lagrangian (`tl`, the file's model)
+/// or the seed's hypo-elastic model, multi-rate (`multirate`, the file's
+/// setting) or single-rate.
+fn plate(dx: f64, tl: bool, multirate: bool) -> Simulation {
     let base =
         std::fs::read_to_string(Path::new(env!("CARGO_MANIFEST_DIR")).join("cases/oscillating_plate.toml")).unwrap();
     let mut src = base.replace("dx = 0.002", &format!("dx = {dx:e}"));
+    if !tl || !multirate {
+        // Multi-rate sub-steps the total-Lagrangian solid only.
+        src = src.replace("multirate = true", "multirate = false");
+    }
     if !tl {
         // The case file is total-Lagrangian; the seed's hypo-elastic model instead:
         src = src.replace("formulation = \"total-lagrangian\"", "formulation = \"jaumann\"");
     }
     let case = sphfsi::case::parse(&src, "oscillating_plate").unwrap();
-    let mut sim = Simulation::new(case, "oscillating_plate", &src).unwrap();
+    Simulation::new(case, "oscillating_plate", &src).unwrap()
+}
+
+fn run_plate(dx: f64, t_end: f64, tl: bool) -> PlateRun {
+    let mut sim = plate(dx, tl, true);
     let p = &sim.particles;
     // The tip: the free-end particle nearest to the mid-plane.
     let tip_id = sphfsi::probes::tracer_id(p, [0.2, 0.0]).unwrap();
@@ -91,6 +108,33 @@ fn check(r: &PlateRun, label: &str) {
         assert!(decay < 0.10, "{label}: tip amplitude fell by {:.1} % in one period", 100.0 * decay);
     }
     assert!(r.min_distance_over_dx > 0.5, "{label}: particles clumped ({} dx)", r.min_distance_over_dx);
+}
+
+/// Multi-rate stepping of the solid alone (the case file's `max_substeps = 30`)
+/// against single-rate: the tip's path over a quarter period at dx = 4 mm.
+/// Measured at dx = 2 mm over 1.6 periods (CLI, outputs every 2 ms): the paths
+/// differ by at most 9.1e-6 of the amplitude, and the period (0.26158 s) and
+/// the half-cycle peaks agree to 5 figures; 24.6 s against 205.8 s of wall time.
+#[test]
+fn multirate_solid_alone_follows_single_rate() {
+    let (mut mr, mut sr) = (plate(0.004, true, true), plate(0.004, true, false));
+    assert!(mr.substeps(mr.next_dt()) == 30 && sr.substeps(sr.next_dt()) == 1);
+    let tip = sphfsi::probes::tracer_id(&mr.particles, [0.2, 0.0]).unwrap();
+    let y = |s: &Simulation| {
+        let i = s.particles.id.iter().position(|&q| q == tip).unwrap();
+        s.particles.y[i] - s.particles.y0[i]
+    };
+    let (mut worst, mut amp) = (0.0f64, 0.0f64);
+    for k in 1..=30 {
+        let t = k as f64 * 0.002;
+        mr.advance_to(t, |_| {}).unwrap();
+        sr.advance_to(t, |_| {}).unwrap();
+        worst = worst.max((y(&mr) - y(&sr)).abs());
+        amp = amp.max(y(&sr).abs());
+    }
+    eprintln!("tip path over 0.06 s: amplitude {amp:.4e} m, multi-rate - single-rate at most {worst:.2e} m");
+    assert!(amp > 0.01, "the tip barely moved: {amp} m");
+    assert!(worst < 1e-4 * amp, "multi-rate leaves the single-rate path by {:.2e} of the amplitude", worst / amp);
 }
 
 /// Total-Lagrangian (quadratic gradient), dx = 2 mm, 1.5 periods: the CI version.

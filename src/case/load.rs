@@ -531,13 +531,33 @@ impl Validator<'_> {
         if let Some(v) = t.max_speed {
             self.positive(top("time"), "max_speed", v, "m/s")?;
         }
-        if t.multirate && (case.fluid.is_empty() || case.solid.is_empty()) {
+        if t.multirate && case.solid.is_empty() {
             return Err(self.err(
                 top("time"),
                 "multirate",
-                "is true, but multi-rate stepping sub-steps elastic solids coupled to a fluid: \
-                 the case needs both [[fluid]] and [[solid]] blocks (or multirate = false)",
+                "is true, but multi-rate stepping sub-steps elastic solids: \
+                 the case needs a [[solid]] block (or multirate = false)",
             ));
+        }
+        if t.multirate && case.fluid.is_empty() {
+            use crate::physics::solid_momentum::Formulation;
+            // Solids alone: the step is max_substeps elastic steps (there is no fluid step to take).
+            if case.solid_numerics.formulation != Formulation::TotalLagrangian {
+                return Err(self.err(
+                    top("solid_numerics"),
+                    "formulation",
+                    "multi-rate stepping sub-steps the total-Lagrangian solid only; expected \
+                     formulation = \"total-lagrangian\" with [time] multirate = true",
+                ));
+            }
+            if t.max_substeps.is_none() {
+                return Err(self.err(
+                    top("time"),
+                    "multirate",
+                    "is true for solids alone, which needs [time] max_substeps (the step is that many \
+                     elastic steps; there is no fluid step); expected for example max_substeps = 10",
+                ));
+            }
         }
         if t.multirate && case.pressure.solver == SolverKind::Wcsph {
             return Err(self.err(

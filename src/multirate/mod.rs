@@ -116,28 +116,35 @@ struct Compact {
 
 /// Monaghan's artificial viscosity of the solid (`solid_momentum`,
 /// −Σ_b m_b Π_ab ∇_a W_ab with Π_ab = (−α c̄ μ + β μ²)/ρ̄, μ = h u_ab·x_ab/(r² +
-/// 0.01h²) for approaching pairs) on geometry frozen over the sub-steps: with
-/// s = h/(r² + 0.01h²) and the pair factors A = m_b F α c̄ s/ρ̄, B = m_b F β s²/ρ̄
-/// (F = ∇W/r), the pair term is −(−A v + B v²) x_ab with v = min(u_ab·x_ab, 0).
-/// Only the velocities change from one sub-step to the next; the sub-steps run
-/// this ~10⁸ times per pulse of the seed case, so the factors are computed
-/// once per step (the same sum as `solid_momentum::viscous_acceleration`, up
-/// to rounding), minus the damping γu.
+/// 0.01h²) for approaching pairs) with its scalar factors frozen over the
+/// sub-steps: with s = h/(r² + 0.01h²) and the pair factors A = m_b F α c̄ s/ρ̄,
+/// B = m_b F β s²/ρ̄ (F = ∇W/r) of xⁿ, the pair term is −(−A v + B v²) x_ab
+/// with v = min(u_ab·x_ab, 0). The sub-steps run this ~10⁸ times per pulse of
+/// the seed case, so the factors are computed once per step (the same sum as
+/// `solid_momentum::viscous_acceleration` at the step's first sub-step, up to
+/// rounding), minus the damping γu.
+///
+/// x_ab is the current one, xⁿ_ab + d_a − d_b with d = x − xⁿ (`disp`; exact
+/// across periodic axes too), so every pair force stays central: with xⁿ_ab
+/// held, a spinning disc at 30 sub-steps per step lost 0.4 % of its angular
+/// momentum in two turns (single-rate: 2e-15).
 fn frozen_viscosity(
     p: &Particles,
-    nl: &NeighbourList,
-    pairs: &Pairs,
+    (nl, pairs): (&NeighbourList, &Pairs),
     visc: &[[f64; 2]],
+    disp: &[[f64; 2]],
     num: &SolidNumerics,
     a: usize,
 ) -> [f64; 2] {
-    let (ua, va) = (p.u[a], p.v[a]);
+    let (ua, va, [dax, day]) = (p.u[a], p.v[a], disp[a]);
     let (mut ax, mut ay) = (0.0, 0.0);
     let row = nl.offsets[a] as usize..nl.offsets[a + 1] as usize;
     // Zipped row slices: one bounds check per row, not four per pair.
     let (idx, dxs, dys, vs) = (&nl.indices[row.clone()], &pairs.dx[row.clone()], &pairs.dy[row.clone()], &visc[row]);
-    for (((&b, &dx), &dy), &[fa, fb]) in idx.iter().zip(dxs).zip(dys).zip(vs) {
+    for (((&b, &dx0), &dy0), &[fa, fb]) in idx.iter().zip(dxs).zip(dys).zip(vs) {
         let b = b as usize;
+        let [dbx, dby] = disp[b];
+        let (dx, dy) = (dx0 + (dax - dbx), dy0 + (day - dby));
         let v = ((ua - p.u[b]) * dx + (va - p.v[b]) * dy).min(0.0);
         let t = -fa * v + fb * v * v;
         ax -= t * dx;
@@ -218,10 +225,15 @@ pub struct SubSteps {
     defgrad: Vec<[f64; 4]>,
     acc: Vec<[f64; 2]>,
     pk1: Vec<[f64; 4]>,
+    /// x − xⁿ of the compact solids at the current sub-step.
+    disp: Vec<[f64; 2]>,
     /// The elastic force's table of this step (quadratic gradient, open axes).
     table: Option<kernels::ElasticTable>,
     num: Option<(SolidNumerics, Domain, TlGradient)>,
     substeps: u32,
+    /// Whether the solids share the PPE with a fluid (a pressure is held);
+    /// solids alone sub-step on their own forces only.
+    coupled: bool,
     /// c of the current step (`mean_velocity_share`).
     pub share: f64,
 }
@@ -278,7 +290,9 @@ impl SubSteps {
     /// sub-stepped solid, written into (`u_t`, `v_t`). `held` is the held
     /// acceleration per particle (fluid viscous force and body force), `sound`
     /// the solids' sound speed for the artificial viscosity, `nl`/`pairs` the
-    /// step's (current) neighbours. `p` is not changed.
+    /// step's (current) neighbours. `coupled`: the solids share the PPE with
+    /// a fluid; solids alone hold no pressure (their stress is all in the
+    /// elastic force), so a_P = 0 and ũ = ū. `p` is not changed.
     #[allow(clippy::too_many_arguments)] // the inputs of one sub-cycle, each a separate array
     pub fn predict(
         &mut self,
@@ -290,14 +304,14 @@ impl SubSteps {
         num: &SolidNumerics,
         sound: &[f64],
         held: &[[f64; 2]],
-        dt: f64,
-        substeps: u32,
+        (dt, substeps, coupled): (f64, u32, bool),
         u_t: &mut [f64],
         v_t: &mut [f64],
     ) {
         let sub = substeps.max(1);
         self.share = mean_velocity_share(sub);
         self.substeps = sub;
+        self.coupled = coupled;
         self.num = Some((*num, *domain, reference.gradient));
         self.compact(p, nl, pairs, reference, sound, num);
         let fast = reference.gradient == TlGradient::Quadratic && domain.periodic.iter().all(Option::is_none);
@@ -324,7 +338,7 @@ impl SubSteps {
             self.a_p.resize(m, [0.0; 2]);
             self.a_p.par_iter_mut().enumerate().with_min_len(128).for_each(|(j, o)| {
                 let a = g[j];
-                if substepped(p, a) {
+                if coupled && substepped(p, a) {
                     let row = nl.offsets[a] as usize..nl.offsets[a + 1] as usize;
                     *o = pressure_gradient::pressure_velocity(&ctx, None, &p.mass, &p.p, &p.rho, 1.0, a, row);
                 }
@@ -352,12 +366,17 @@ impl SubSteps {
     /// a_P^{n+1} = û/Δt from the correction's pressure velocity `u_hat`
     /// (eq. 25, per particle). Writes x^{n+1}, u^{n+1} of the sub-stepped
     /// solids into `p`. For n = 1 this is the single-rate solid's step.
+    /// Solids alone hold no pressure: the final pass would repeat the
+    /// predictor's sub-steps exactly, so its end state is taken as it is.
     pub fn finish(&mut self, p: &mut Particles, u_hat: &[[f64; 2]], dt: f64) {
-        let c = &self.c;
-        self.a_const.clear();
-        self.a_const
-            .extend(c.global.iter().zip(&self.held).map(|(&i, h)| [h[0] + u_hat[i][0] / dt, h[1] + u_hat[i][1] / dt]));
-        self.cycle(dt);
+        if self.coupled {
+            let c = &self.c;
+            self.a_const.clear();
+            self.a_const.extend(
+                c.global.iter().zip(&self.held).map(|(&i, h)| [h[0] + u_hat[i][0] / dt, h[1] + u_hat[i][1] / dt]),
+            );
+            self.cycle(dt);
+        }
         let c = &self.c;
         for (j, &i) in c.global.iter().enumerate() {
             if c.p.fixed[j] == 0 {
@@ -388,7 +407,12 @@ impl SubSteps {
         }
         self.defgrad.resize(m, [1.0, 0.0, 0.0, 1.0]);
         self.acc.resize(m, [0.0; 2]);
+        self.disp.resize(m, [0.0; 2]);
         for _ in 0..sub {
+            for (j, (d, x0)) in self.disp.iter_mut().zip(&self.x0).enumerate() {
+                *d = [c.p.x[j] - x0[0], c.p.y[j] - x0[1]];
+            }
+            let disp = &self.disp;
             if let Some(table) = &self.table {
                 let (x, y, idx, offs) = (&c.p.x, &c.p.y, &c.ref_nl.indices, &c.ref_nl.offsets);
                 self.pk1.par_iter_mut().enumerate().with_min_len(256).for_each(|(a, o)| {
@@ -401,7 +425,7 @@ impl SubSteps {
                         return [0.0, 0.0];
                     }
                     let el = table.acceleration(pk1, idx, a, row);
-                    let av = frozen_viscosity(cp, cnl, cpairs, visc, &num, a);
+                    let av = frozen_viscosity(cp, (cnl, cpairs), visc, disp, &num, a);
                     [el[0] + av[0], el[1] + av[1]]
                 });
             } else {
@@ -430,7 +454,7 @@ impl SubSteps {
                     } else {
                         total_lagrangian::acceleration(&c0, pk1, bmat, a, row)
                     };
-                    let av = frozen_viscosity(c0.p, cnl, cpairs, visc, &num, a);
+                    let av = frozen_viscosity(c0.p, (cnl, cpairs), visc, disp, &num, a);
                     [el[0] + av[0], el[1] + av[1]]
                 });
             }
