@@ -126,7 +126,7 @@ fn write_tables(out: &Path, runs: &[SolverRun], analytic: bool) -> anyhow::Resul
     let mut csv = CsvWriter::create(
         &out.join("compare.csv"),
         &[
-            "solver_index",
+            "solver",
             "final_error",
             "max_error",
             "divergence_error",
@@ -145,17 +145,19 @@ fn write_tables(out: &Path, runs: &[SolverRun], analytic: bool) -> anyhow::Resul
             "against the CG run (max velocity difference / max speed)"
         }
     );
-    for (i, r) in runs.iter().enumerate() {
-        csv.row(&[
-            i as f64,
-            r.final_error,
-            r.max_error,
-            r.divergence_error,
-            r.iterations_per_step,
-            r.wall_seconds,
-            r.particle_steps_per_second(),
-            r.steps as f64,
-        ])?;
+    for r in runs {
+        csv.labelled_row(
+            &r.solver,
+            &[
+                r.final_error,
+                r.max_error,
+                r.divergence_error,
+                r.iterations_per_step,
+                r.wall_seconds,
+                r.particle_steps_per_second(),
+                r.steps as f64,
+            ],
+        )?;
         md += &format!(
             "| {} | {:.3e} | {:.3e} | {:.3e} | {:.1} | {:.2} | {:.3e} | {} |\n",
             r.solver,
@@ -168,16 +170,11 @@ fn write_tables(out: &Path, runs: &[SolverRun], analytic: bool) -> anyhow::Resul
             r.steps
         );
     }
-    md += &format!(
-        "\nsolver_index in compare.csv: {}\n",
-        runs.iter().map(|r| r.solver.as_str()).collect::<Vec<_>>().join(", ")
-    );
     std::fs::write(out.join("compare.md"), &md)?;
-    let mut hist =
-        CsvWriter::create(&out.join("compare_history.csv"), &["t", "solver_index", "error", "divergence_error"])?;
-    for (i, r) in runs.iter().enumerate() {
+    let mut hist = CsvWriter::create(&out.join("compare_history.csv"), &["solver", "t", "error", "divergence_error"])?;
+    for r in runs {
         for &(t, e, d) in &r.history {
-            hist.row(&[t, i as f64, e, d])?;
+            hist.labelled_row(&r.solver, &[t, e, d])?;
         }
     }
     print!("{md}");

@@ -37,19 +37,15 @@ def main():
     import matplotlib.pyplot as plt
 
     d = sys.argv[1]
-    names = []
-    with open(os.path.join(d, "compare.md")) as f:
-        for line in f:
-            if line.startswith("solver_index in compare.csv:"):
-                names = [s.strip() for s in line.split(":", 1)[1].split(",")]
     series = {}
-    with open(os.path.join(d, "compare_history.csv")) as f:
+    path = os.path.join(d, "compare_history.csv")
+    with open(path) as f:
         for r in csv.DictReader(f):
-            i = int(float(r["solver_index"]))
-            series.setdefault(i, []).append((float(r["t"]), float(r["error"]), float(r["divergence_error"])))
+            if "solver" not in r:
+                sys.exit(f"{path}: expected a column 'solver' (older outputs numbered the solvers in 'solver_index'; re-run sphfsi compare)")
+            series.setdefault(r["solver"], []).append((float(r["t"]), float(r["error"]), float(r["divergence_error"])))
     fig, (a1, a2) = plt.subplots(1, 2, figsize=(10, 4))
-    for i, pts in sorted(series.items()):
-        name = names[i] if i < len(names) else str(i)
+    for name, pts in series.items():
         t, e, dv = zip(*pts)
         a1.plot(t, e, marker="o", ms=3, label=name)
         a2.semilogy(t, [max(x, 1e-16) for x in dv], marker="o", ms=3, label=name)

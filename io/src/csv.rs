@@ -59,15 +59,23 @@ impl CsvWriter {
 
     /// Writes one row of numbers (shortest round-trip representation) and flushes.
     pub fn row(&mut self, values: &[f64]) -> Result<(), CsvError> {
-        if values.len() != self.columns {
-            return Err(CsvError::Width {
-                path: self.path.display().to_string(),
-                got: values.len(),
-                want: self.columns,
-            });
+        self.write(None, values)
+    }
+
+    /// Writes one row whose first column is the text `label` (a name without
+    /// commas, quotes or line breaks), then numbers as [`CsvWriter::row`].
+    pub fn labelled_row(&mut self, label: &str, values: &[f64]) -> Result<(), CsvError> {
+        self.write(Some(label), values)
+    }
+
+    fn write(&mut self, label: Option<&str>, values: &[f64]) -> Result<(), CsvError> {
+        let got = values.len() + usize::from(label.is_some());
+        if got != self.columns {
+            return Err(CsvError::Width { path: self.path.display().to_string(), got, want: self.columns });
         }
         let io = |source| CsvError::Io { path: self.path.display().to_string(), source };
-        let line: Vec<String> = values.iter().map(|v| format!("{v:e}")).collect();
+        let mut line: Vec<String> = label.map(|l| l.replace([',', '"', '\n', '\r'], "_")).into_iter().collect();
+        line.extend(values.iter().map(|v| format!("{v:e}")));
         writeln!(self.out, "{}", line.join(",")).map_err(io)?;
         self.out.flush().map_err(io)
     }
@@ -96,5 +104,18 @@ mod tests {
         let mut w = CsvWriter::resume(&p, &["t", "u"], 0.75).unwrap();
         w.row(&[1.0, 3.0]).unwrap();
         assert_eq!(std::fs::read_to_string(&p).unwrap(), "t,u\n5e-1,-1.25e-5\n7.5e-1,1e0\n1e0,3e0\n");
+    }
+
+    #[test]
+    fn labelled_rows_name_their_first_column() {
+        let dir = std::env::temp_dir().join(format!("sphfsi-csv-label-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let p = dir.join("b.csv");
+        let mut w = CsvWriter::create(&p, &["solver", "error"]).unwrap();
+        w.labelled_row("cg", &[2.5e-3]).unwrap();
+        // A comma in a label would shift the columns: it is replaced.
+        w.labelled_row("a,b", &[1.0]).unwrap();
+        assert!(w.labelled_row("cg", &[1.0, 2.0]).is_err());
+        assert_eq!(std::fs::read_to_string(&p).unwrap(), "solver,error\ncg,2.5e-3\na_b,1e0\n");
     }
 }
