@@ -110,8 +110,9 @@ struct Compact {
     bmat: Vec<[f64; 4]>,
     qweights: Vec<[f64; 4]>,
     sound: Vec<f64>,
-    /// The artificial viscosity's pair factors on the frozen geometry (`frozen_viscosity`).
-    visc: Vec<[f64; 2]>,
+    /// Per current pair: xⁿ_ab and the artificial viscosity's factors [A, B]
+    /// (`frozen_viscosity`), in one array so that the sub-steps stream one.
+    visc: Vec<[f64; 4]>,
 }
 
 /// Monaghan's artificial viscosity of the solid (`solid_momentum`,
@@ -124,28 +125,30 @@ struct Compact {
 /// `solid_momentum::viscous_acceleration` at the step's first sub-step, up to
 /// rounding), minus the damping γu.
 ///
-/// x_ab is the current one, xⁿ_ab + d_a − d_b with d = x − xⁿ (`disp`; exact
-/// across periodic axes too), so every pair force stays central: with xⁿ_ab
-/// held, a spinning disc at 30 sub-steps per step lost 0.4 % of its angular
-/// momentum in two turns (single-rate: 2e-15).
+/// x_ab is the current one, xⁿ_ab + d_a − d_b with d = x − xⁿ (exact across
+/// periodic axes too), so every pair force stays central: with xⁿ_ab held, a
+/// spinning disc at 30 sub-steps per step lost 0.4 % of its angular momentum
+/// in two turns (single-rate: 2e-15).
+///
+/// `state` is [u, v, d_x, d_y] per compact particle and `visc` [xⁿ_ab, yⁿ_ab,
+/// A, B] per pair: one gather and one stream per pair (with three of each,
+/// as separate arrays, this function took 21.7 % of the seed case's profile
+/// on one thread; packed, 19.1 %, with bit-identical results).
 fn frozen_viscosity(
-    p: &Particles,
-    (nl, pairs): (&NeighbourList, &Pairs),
-    visc: &[[f64; 2]],
-    disp: &[[f64; 2]],
+    nl: &NeighbourList,
+    visc: &[[f64; 4]],
+    state: &[[f64; 4]],
     num: &SolidNumerics,
     a: usize,
 ) -> [f64; 2] {
-    let (ua, va, [dax, day]) = (p.u[a], p.v[a], disp[a]);
+    let [ua, va, dax, day] = state[a];
     let (mut ax, mut ay) = (0.0, 0.0);
     let row = nl.offsets[a] as usize..nl.offsets[a + 1] as usize;
-    // Zipped row slices: one bounds check per row, not four per pair.
-    let (idx, dxs, dys, vs) = (&nl.indices[row.clone()], &pairs.dx[row.clone()], &pairs.dy[row.clone()], &visc[row]);
-    for (((&b, &dx0), &dy0), &[fa, fb]) in idx.iter().zip(dxs).zip(dys).zip(vs) {
-        let b = b as usize;
-        let [dbx, dby] = disp[b];
+    // Zipped row slices: one bounds check per row, not one per pair.
+    for (&b, &[dx0, dy0, fa, fb]) in nl.indices[row.clone()].iter().zip(&visc[row]) {
+        let [ub, vb, dbx, dby] = state[b as usize];
         let (dx, dy) = (dx0 + (dax - dbx), dy0 + (day - dby));
-        let v = ((ua - p.u[b]) * dx + (va - p.v[b]) * dy).min(0.0);
+        let v = ((ua - ub) * dx + (va - vb) * dy).min(0.0);
         let t = -fa * v + fb * v * v;
         ax -= t * dx;
         ay -= t * dy;
@@ -226,7 +229,8 @@ pub struct SubSteps {
     acc: Vec<[f64; 2]>,
     pk1: Vec<[f64; 4]>,
     /// x − xⁿ of the compact solids at the current sub-step.
-    disp: Vec<[f64; 2]>,
+    /// [u, v, x − xⁿ, y − yⁿ] of the compact solids at the current sub-step.
+    state: Vec<[f64; 4]>,
     /// The elastic force's table of this step (quadratic gradient, open axes).
     table: Option<kernels::ElasticTable>,
     num: Option<(SolidNumerics, Domain, TlGradient)>,
@@ -280,7 +284,8 @@ impl SubSteps {
         c.visc.clear();
         for a in 0..c.global.len() {
             for k in c.nl.offsets[a] as usize..c.nl.offsets[a + 1] as usize {
-                c.visc.push(viscosity_factors(&c.p, &c.nl, &c.pairs, &c.sound, num, a, k));
+                let [fa, fb] = viscosity_factors(&c.p, &c.nl, &c.pairs, &c.sound, num, a, k);
+                c.visc.push([c.pairs.dx[k], c.pairs.dy[k], fa, fb]);
             }
         }
     }
@@ -407,25 +412,25 @@ impl SubSteps {
         }
         self.defgrad.resize(m, [1.0, 0.0, 0.0, 1.0]);
         self.acc.resize(m, [0.0; 2]);
-        self.disp.resize(m, [0.0; 2]);
+        self.state.resize(m, [0.0; 4]);
         for _ in 0..sub {
-            for (j, (d, x0)) in self.disp.iter_mut().zip(&self.x0).enumerate() {
-                *d = [c.p.x[j] - x0[0], c.p.y[j] - x0[1]];
+            for (j, (st, x0)) in self.state.iter_mut().zip(&self.x0).enumerate() {
+                *st = [c.p.u[j], c.p.v[j], c.p.x[j] - x0[0], c.p.y[j] - x0[1]];
             }
-            let disp = &self.disp;
+            let state = &self.state;
             if let Some(table) = &self.table {
                 let (x, y, idx, offs) = (&c.p.x, &c.p.y, &c.ref_nl.indices, &c.ref_nl.offsets);
                 self.pk1.par_iter_mut().enumerate().with_min_len(256).for_each(|(a, o)| {
                     *o = table.pk1(x, y, idx, a, offs[a] as usize..offs[a + 1] as usize);
                 });
                 let pk1 = &self.pk1;
-                let (cp, cnl, cpairs, visc) = (&c.p, &c.nl, &c.pairs, &c.visc);
+                let (cp, cnl, visc) = (&c.p, &c.nl, &c.visc);
                 gather(&c.ref_nl, &mut self.acc, |a, row| {
                     if cp.fixed[a] != 0 {
                         return [0.0, 0.0];
                     }
                     let el = table.acceleration(pk1, idx, a, row);
-                    let av = frozen_viscosity(cp, (cnl, cpairs), visc, disp, &num, a);
+                    let av = frozen_viscosity(cnl, visc, state, &num, a);
                     [el[0] + av[0], el[1] + av[1]]
                 });
             } else {
@@ -444,7 +449,7 @@ impl SubSteps {
                     self.pk1[j] = total_lagrangian::stvk(self.defgrad[j], lambda, c.p.shear[j]).0;
                 }
                 let pk1 = &self.pk1;
-                let (cnl, cpairs, visc) = (&c.nl, &c.pairs, &c.visc);
+                let (cnl, visc) = (&c.nl, &c.visc);
                 gather(&c.ref_nl, &mut self.acc, |a, row| {
                     if c0.p.fixed[a] != 0 {
                         return [0.0, 0.0];
@@ -454,7 +459,7 @@ impl SubSteps {
                     } else {
                         total_lagrangian::acceleration(&c0, pk1, bmat, a, row)
                     };
-                    let av = frozen_viscosity(c0.p, (cnl, cpairs), visc, disp, &num, a);
+                    let av = frozen_viscosity(cnl, visc, state, &num, a);
                     [el[0] + av[0], el[1] + av[1]]
                 });
             }
