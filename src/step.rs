@@ -549,6 +549,7 @@ impl Stepper {
                 rhs: &s.rhs,
                 dirichlet: &s.dirichlet,
                 weight: &p.mass,
+                ids: Some(&p.id),
             };
             let stats = self.solver.solve(&problem, &mut p.p).map_err(|source| StepError::Pressure { step, source })?;
             check_finite(step, t, "pressure", p, &[("pressure", &p.p)])?;

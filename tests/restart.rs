@@ -312,7 +312,7 @@ fn cholesky_pcg_resumes_bit_for_bit() {
         head.step_once(dt).unwrap();
     }
     let snap = snapshot(&head, &RunProgress::default());
-    assert!(snap.u32_arrays.iter().any(|a| a.name == "solver.cholesky_pcg.rows"), "the factor's matrix is saved");
+    assert!(snap.u32_arrays.iter().any(|a| a.name == "solver.cholesky_pcg.ids"), "the factor's matrix is saved");
     drop(head);
     let (mut resumed, _) = restore(&snap, None).unwrap();
     for _ in 0..second {

@@ -150,6 +150,7 @@ mod tests {
             rhs: &rhs,
             dirichlet: &dir,
             weight: &w,
+            ids: None,
         };
         let mut j =
             Jacobi::new(JacobiSettings { omega: 1.0, tolerance: 1e-10, max_iterations: 100_000, ..Default::default() });

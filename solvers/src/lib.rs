@@ -53,6 +53,10 @@ pub struct PressureProblem<'a> {
     /// Row weights m_a: row a times m_a is symmetric in (a, b); also the weights
     /// of the range projection when no Dirichlet row exists.
     pub weight: &'a [f64],
+    /// A stable identity per row (the particle id), distinct across rows;
+    /// None: the row index. `cholesky-pcg` follows its factor's unknowns by it
+    /// across re-orderings and changes of the unknowns.
+    pub ids: Option<&'a [u32]>,
 }
 
 /// What a solve reports.
@@ -128,6 +132,11 @@ impl PressureProblem<'_> {
         }
         if self.op.indices.len() != self.op.coeff.len() {
             return Err(SolveError::Malformed("indices and coeff differ in length".into()));
+        }
+        if let Some(ids) = self.ids
+            && ids.len() != n
+        {
+            return bad("ids", ids.len());
         }
         Ok(())
     }

@@ -196,6 +196,8 @@ impl Default for ConjugateGradient {
 struct System {
     /// Full row of each unknown.
     rows: Vec<usize>,
+    /// The problem's id of each unknown (its row where the problem has none).
+    keys: Vec<u32>,
     /// S in CSR form, columns sorted, diagonal stored. Symmetric, so its
     /// transpose view is S in CSC form.
     mat: SparseRowMat<u32, f64>,
@@ -602,7 +604,11 @@ fn assemble(problem: &PressureProblem) -> Result<System, SolveError> {
     if !b_norm.is_finite() {
         return Err(SolveError::NonFinite { row: rows.first().copied().unwrap_or(0), iterations: 0 });
     }
-    Ok(System { rows, mat, inv_diag, b, b_norm, singular, asymmetry })
+    let keys = match problem.ids {
+        Some(ids) => rows.iter().map(|&a| ids[a]).collect(),
+        None => rows.iter().map(|&a| a as u32).collect(),
+    };
+    Ok(System { rows, keys, mat, inv_diag, b, b_norm, singular, asymmetry })
 }
 
 /// y = S x, S the m-scaled operator of seed eq. 23 (row gathers); returns xᵀ y
@@ -924,6 +930,7 @@ mod tests {
         rhs: Vec<f64>,
         dirichlet: Vec<bool>,
         weight: Vec<f64>,
+        ids: Option<Vec<u32>>,
     }
 
     impl Synthetic {
@@ -933,6 +940,7 @@ mod tests {
                 rhs: &self.rhs,
                 dirichlet: &self.dirichlet,
                 weight: &self.weight,
+                ids: self.ids.as_deref(),
             }
         }
     }
@@ -1045,7 +1053,7 @@ mod tests {
             }
             offsets.push(indices.len() as u32);
         }
-        Synthetic { offsets, indices, coeff, rhs, dirichlet, weight }
+        Synthetic { offsets, indices, coeff, rhs, dirichlet, weight, ids: None }
     }
 
     fn settings(method: CgMethod, tolerance: f64) -> CgSettings {
@@ -1392,6 +1400,7 @@ mod tests {
             rhs: vec![],
             dirichlet: vec![],
             weight: vec![],
+            ids: None,
         };
         for mut cg in all_methods() {
             assert!(cg.solve(&empty.problem(), &mut []).unwrap().converged);
@@ -1435,6 +1444,7 @@ mod tests {
             rhs: s.rhs.clone(),
             dirichlet: s.dirichlet.clone(),
             weight: s.weight.clone(),
+            ids: s.ids.clone(),
         };
         for a in 0..d.rhs.len() {
             for k in d.offsets[a] as usize..d.offsets[a + 1] as usize {
@@ -1471,11 +1481,20 @@ mod tests {
         for &(it, f) in &seen[1..] {
             assert!(f == 1 && it > 0 && it <= DEFAULT_REFACTOR_ITERATIONS, "{seen:?}");
         }
-        // Other unknowns (a row turned Dirichlet): a fresh factor, solved directly.
+        // Other unknowns (rows turned Dirichlet): the factor preconditions the
+        // shared ones, Jacobi the rest; no new factorisation.
         let mut e = drifted(&a, 1e-3);
-        e.dirichlet[100] = true;
+        for r in [100, 101, 740] {
+            e.dirichlet[r] = true;
+        }
         let st = reused.solve(&e.problem(), &mut p).unwrap();
-        assert_eq!((st.iterations, reused.last_report().factorisations), (0, 2));
+        let (exact, _) = solve_with(&e, settings(CgMethod::Cholesky, tol));
+        eprintln!("three rows turned Dirichlet: {st:?}");
+        assert!(st.converged && rel_diff(&p, &exact) <= 10.0 * tol);
+        assert!(st.iterations <= DEFAULT_REFACTOR_ITERATIONS && reused.last_report().factorisations == 1, "{st:?}");
+        // Back to the first unknowns: the factor's own again.
+        let st = reused.solve(&c.problem(), &mut p).unwrap();
+        assert!(st.converged && reused.last_report().factorisations == 1, "{st:?}");
         // Other neighbours: PCG gives up after `refactor_iterations` and refactors.
         let far = lattice(40, 40, false, 0.3, 12);
         let mut capped = ConjugateGradient::new(CgSettings {
@@ -1489,6 +1508,78 @@ mod tests {
         let (exact, _) = solve_with(&far, settings(CgMethod::Cholesky, tol));
         assert_eq!((st.iterations, capped.last_report().factorisations), (2, 2));
         assert!(q.iter().zip(&exact).all(|(x, y)| x.to_bits() == y.to_bits()));
+        // Too few unknowns shared (fewer than half: other ids for 60 % of the
+        // rows, as if those particles were new): refactored at once.
+        let n = a.rhs.len();
+        let mut g = drifted(&a, 1e-3);
+        g.ids = Some((0..n as u32).map(|i| if (i as usize) < 6 * n / 10 { i + 1_000_000 } else { i }).collect());
+        let st = capped.solve(&g.problem(), &mut q).unwrap();
+        assert_eq!((st.iterations, capped.last_report().factorisations), (0, 3));
+    }
+
+    /// `s` with its rows re-ordered, new row i = old row perm[i], and ids = the old rows.
+    fn permuted(s: &Synthetic, perm: &[usize]) -> Synthetic {
+        let mut inv = vec![0u32; perm.len()];
+        for (i, &o) in perm.iter().enumerate() {
+            inv[o] = i as u32;
+        }
+        let (mut offsets, mut indices, mut coeff) = (vec![0u32], Vec::new(), Vec::new());
+        for &o in perm {
+            let mut row: Vec<(u32, f64)> = (s.offsets[o] as usize..s.offsets[o + 1] as usize)
+                .map(|k| (inv[s.indices[k] as usize], s.coeff[k]))
+                .collect();
+            row.sort_unstable_by_key(|e| e.0);
+            indices.extend(row.iter().map(|e| e.0));
+            coeff.extend(row.iter().map(|e| e.1));
+            offsets.push(indices.len() as u32);
+        }
+        Synthetic {
+            offsets,
+            indices,
+            coeff,
+            rhs: perm.iter().map(|&o| s.rhs[o]).collect(),
+            dirichlet: perm.iter().map(|&o| s.dirichlet[o]).collect(),
+            weight: perm.iter().map(|&o| s.weight[o]).collect(),
+            ids: Some(perm.iter().map(|&o| o as u32).collect()),
+        }
+    }
+
+    #[test]
+    fn cholesky_pcg_follows_its_unknowns_through_a_reordering() {
+        let tol = 1e-10;
+        let a = lattice(30, 30, false, 0.4, 7);
+        let b = drifted(&a, 1e-3);
+        let n = a.rhs.len();
+        // A fixed scramble of the rows (a multiplicative permutation of 0..n).
+        let perm: Vec<usize> = (0..n).map(|i| (i * 7 + 3) % n).collect();
+        assert_eq!(
+            {
+                let mut q = perm.clone();
+                q.sort_unstable();
+                q
+            },
+            (0..n).collect::<Vec<_>>()
+        );
+        let bp = permuted(&b, &perm);
+        let mut reused =
+            ConjugateGradient::new(CgSettings { warm_start: true, ..settings(CgMethod::CholeskyPcg, tol) });
+        let mut p = vec![0.0; n];
+        reused.solve(&a.problem(), &mut p).unwrap();
+        // The warm start follows the particles too (as the step's pressure field does).
+        let mut pp: Vec<f64> = perm.iter().map(|&o| p[o]).collect();
+        let st = reused.solve(&bp.problem(), &mut pp).unwrap();
+        eprintln!("re-ordered: {st:?}");
+        assert!(st.converged && st.iterations > 0 && st.iterations <= 4, "{st:?}");
+        assert_eq!(reused.last_report().factorisations, 1);
+        let (exact, _) = solve_with(&b, settings(CgMethod::Cholesky, tol));
+        let back: Vec<f64> = {
+            let mut v = vec![0.0; n];
+            for (i, &o) in perm.iter().enumerate() {
+                v[o] = pp[i];
+            }
+            v
+        };
+        assert!(rel_diff(&back, &exact) <= 10.0 * tol, "{:e}", rel_diff(&back, &exact));
     }
 
     #[test]

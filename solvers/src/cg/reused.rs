@@ -8,13 +8,21 @@
 //! and two triangular solves each, where a fresh numeric factorisation costs
 //! ten to twenty such solves.
 //!
-//! The factor is refreshed — S factored now and solved directly, exactly as
+//! The factor follows its unknowns by the problem's ids (the particle ids):
+//! a re-ordering (the Morton re-sort) keeps it as it is, and when unknowns
+//! change (a particle recycled between the buffers, a row that became
+//! Dirichlet or stopped being one) the preconditioner is the old factor on the
+//! unknowns it shares with the new system and Jacobi on the others,
+//!
+//! M⁻¹ = Qᵀ S_old⁻¹ Q ⊕ D_new⁻¹,
+//!
+//! with Q the selection of the shared unknowns: a principal block of S_old⁻¹
+//! beside a diagonal, so symmetric positive definite, as PCG needs. The
+//! factor is refreshed — S factored now and solved directly, exactly as
 //! [`CgMethod::Cholesky`](super::CgMethod::Cholesky) does — when there is none
-//! yet, when the unknowns differ from those it was made for (a particle
-//! recycled between the buffers, the Morton re-sort, a row that became
-//! Dirichlet), and when PCG has not reached the tolerance after
-//! `refactor_iterations` iterations. Singular systems (no Dirichlet row) are
-//! always solved directly.
+//! yet, when fewer than half of the new unknowns are shared, and when PCG has
+//! not reached the tolerance after `refactor_iterations` iterations. Singular
+//! systems (no Dirichlet row) are always solved directly.
 //!
 //! Restarts: the S that was factored and its unknowns are the solver's state
 //! ([`crate::SolverState`]), carried by checkpoints. The factor rebuilt from
@@ -31,8 +39,11 @@ use rayon::prelude::*;
 /// The factor kept between solves, and the S it was made from.
 #[derive(Default)]
 pub(super) struct ReusedFactor {
-    /// Full row of each unknown of the factored S.
-    rows: Vec<usize>,
+    /// The id of each unknown of the factored S.
+    keys: Vec<u32>,
+    /// Per unknown of the current system: its position in the factor, or
+    /// `u32::MAX` for one the factor does not have (empty: the same unknowns).
+    map: Vec<u32>,
     /// The factored S (CSR; symmetric, so also its CSC), kept for checkpoints.
     mat: Option<SparseRowMat<u32, f64>>,
     cache: SymbolicCache,
@@ -41,22 +52,42 @@ pub(super) struct ReusedFactor {
     pub(super) factorisations: u64,
 }
 
-const ROWS: &str = "cholesky_pcg.rows";
+const KEYS: &str = "cholesky_pcg.ids";
 const ROW_PTR: &str = "cholesky_pcg.row_ptr";
 const COL_IDX: &str = "cholesky_pcg.col_idx";
 const VAL: &str = "cholesky_pcg.val";
 
 impl ReusedFactor {
-    fn valid_for(&self, sys: &System) -> bool {
-        self.mat.is_some() && self.rows == sys.rows
+    /// Whether the kept factor can precondition `sys`; sets `map`.
+    fn usable_for(&mut self, sys: &System) -> bool {
+        self.map.clear();
+        if self.mat.is_none() {
+            return false;
+        }
+        if self.keys == sys.keys {
+            return true;
+        }
+        // Position of each id in the factor (ids sorted with their positions).
+        let mut old: Vec<(u32, u32)> = self.keys.iter().enumerate().map(|(i, &k)| (k, i as u32)).collect();
+        old.sort_unstable();
+        let mut shared = 0usize;
+        self.map.extend(sys.keys.iter().map(|k| match old.binary_search_by_key(k, |e| e.0) {
+            Ok(j) => {
+                shared += 1;
+                old[j].1
+            }
+            Err(_) => u32::MAX,
+        }));
+        2 * shared >= sys.n().max(1)
     }
 
-    /// Factors `mat` (the S of the unknowns `rows`) and keeps both.
-    fn refresh(&mut self, rows: Vec<usize>, mat: SparseRowMat<u32, f64>) -> Result<(), SolveError> {
+    /// Factors `mat` (the S of the unknowns `keys`) and keeps both.
+    fn refresh(&mut self, keys: Vec<u32>, mat: SparseRowMat<u32, f64>) -> Result<(), SolveError> {
         self.mat = None;
+        self.map.clear();
         factorize(mat.as_ref().transpose(), &mut self.cache, &mut self.l_values)?;
         self.factorisations += 1;
-        self.rows = rows;
+        self.keys = keys;
         self.mat = Some(mat);
         Ok(())
     }
@@ -75,16 +106,16 @@ impl ReusedFactor {
             return cholesky(sys, x, w, &mut self.cache);
         }
         let mut spent = 0;
-        if self.valid_for(sys) {
+        if self.usable_for(sys) {
             let cap = s.refactor_iterations.min(s.max_iterations);
-            let mut pc = FactorPreconditioner { f: self, column: Mat::zeros(sys.n(), 1) };
+            let mut pc = FactorPreconditioner { f: self, column: Mat::zeros(self.keys.len(), 1) };
             let out = pcg(sys, &mut pc, x, s.tolerance, cap, w, history, |_| {})?;
             if out.converged {
                 return Ok(out);
             }
             spent = out.iterations;
         }
-        self.refresh(sys.rows.clone(), sys.mat.clone())?;
+        self.refresh(sys.keys.clone(), sys.mat.clone())?;
         let mut rhs = Mat::<f64>::from_fn(sys.n(), 1, |i, _| sys.b[i]);
         solve_in_place(&self.cache, &self.l_values, rhs.as_mut());
         for (i, xi) in x.iter_mut().enumerate() {
@@ -103,7 +134,7 @@ impl ReusedFactor {
         let mut st = SolverState::default();
         if let Some(m) = &self.mat {
             let sym = m.symbolic();
-            st.u32_arrays.push((ROWS.into(), self.rows.iter().map(|&r| r as u32).collect()));
+            st.u32_arrays.push((KEYS.into(), self.keys.clone()));
             st.u32_arrays.push((ROW_PTR.into(), sym.row_ptr().to_vec()));
             st.u32_arrays.push((COL_IDX.into(), sym.col_idx().to_vec()));
             st.f64_arrays.push((VAL.into(), m.val().to_vec()));
@@ -112,15 +143,16 @@ impl ReusedFactor {
     }
 
     /// Rebuilds the factor from a [`ReusedFactor::state`]; an empty state
-    /// leaves none (the next solve factors).
+    /// leaves none (the next solve factors), and so does one written before
+    /// the factor was keyed by id (it named its unknowns by row).
     pub(super) fn restore(&mut self, st: &SolverState) -> Result<(), SolveError> {
         self.mat = None;
-        let (Some(rows), Some(ptr), Some(idx), Some(val)) =
-            (st.u32_array(ROWS), st.u32_array(ROW_PTR), st.u32_array(COL_IDX), st.f64_array(VAL))
+        let (Some(keys), Some(ptr), Some(idx), Some(val)) =
+            (st.u32_array(KEYS), st.u32_array(ROW_PTR), st.u32_array(COL_IDX), st.f64_array(VAL))
         else {
             return Ok(());
         };
-        let n = rows.len();
+        let n = keys.len();
         let bad = |what: &str| Err(SolveError::Malformed(format!("checkpointed Cholesky-PCG factor: {what}")));
         if ptr.len() != n + 1 || ptr[0] != 0 || ptr.windows(2).any(|w| w[0] > w[1]) {
             return bad("row_ptr is not a row index of its rows");
@@ -137,7 +169,7 @@ impl ReusedFactor {
         }
         let mat =
             SparseRowMat::new(SymbolicSparseRowMat::new_checked(n, n, ptr.to_vec(), None, idx.to_vec()), val.to_vec());
-        self.refresh(rows.iter().map(|&r| r as usize).collect(), mat)
+        self.refresh(keys.to_vec(), mat)
     }
 }
 
@@ -148,13 +180,32 @@ struct FactorPreconditioner<'a> {
 }
 
 impl Preconditioner for FactorPreconditioner<'_> {
-    fn apply(&mut self, _sys: &System, r: &[f64], z: &mut [f64]) -> f64 {
-        for (i, ri) in r.iter().enumerate() {
-            self.column[(i, 0)] = *ri;
+    fn apply(&mut self, sys: &System, r: &[f64], z: &mut [f64]) -> f64 {
+        let map = &self.f.map;
+        if map.is_empty() {
+            for (i, ri) in r.iter().enumerate() {
+                self.column[(i, 0)] = *ri;
+            }
+        } else {
+            // The shared unknowns into the factor's order, zeros for the rest.
+            for j in 0..self.f.keys.len() {
+                self.column[(j, 0)] = 0.0;
+            }
+            for (&o, ri) in map.iter().zip(r) {
+                if o != u32::MAX {
+                    self.column[(o as usize, 0)] = *ri;
+                }
+            }
         }
         solve_in_place(&self.f.cache, &self.f.l_values, self.column.as_mut());
-        for (i, zi) in z.iter_mut().enumerate() {
-            *zi = self.column[(i, 0)];
+        if map.is_empty() {
+            for (i, zi) in z.iter_mut().enumerate() {
+                *zi = self.column[(i, 0)];
+            }
+        } else {
+            for (i, (&o, zi)) in map.iter().zip(z.iter_mut()).enumerate() {
+                *zi = if o == u32::MAX { r[i] * sys.inv_diag[i] } else { self.column[(o as usize, 0)] };
+            }
         }
         let partial: Vec<f64> = (r.par_chunks(BLOCK), z.par_chunks(BLOCK))
             .into_par_iter()
