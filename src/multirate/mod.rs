@@ -228,7 +228,6 @@ pub struct SubSteps {
     defgrad: Vec<[f64; 4]>,
     acc: Vec<[f64; 2]>,
     pk1: Vec<[f64; 4]>,
-    /// x − xⁿ of the compact solids at the current sub-step.
     /// [u, v, x − xⁿ, y − yⁿ] of the compact solids at the current sub-step.
     state: Vec<[f64; 4]>,
     /// The elastic force's table of this step (quadratic gradient, open axes).
