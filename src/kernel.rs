@@ -56,23 +56,28 @@ pub fn dw_dr(r: f64, h: f64) -> f64 {
 
 /// W(r, h) and F(r, h) = W'(r)/r together, from one set of powers: bit for bit
 /// `(w(r, h), grad_factor(r, h))` (the same operations in the same order).
+///
+/// Branch-free: each of (3−s), (2−s), (1−s) is clamped at 0, so a term whose
+/// piece does not apply contributes an exact +0 (x − 0·0 and x + 0 are x).
+/// The neighbours of a particle fall in all three pieces, so the branches of
+/// `w` mispredicted about once per pair (the pair geometry is ~20 % of a
+/// Taylor–Green step).
 #[inline]
 pub fn w_and_grad_factor(r: f64, h: f64) -> (f64, f64) {
     let s = r / h;
-    let (t3, t2, t1) = (3.0 - s, 2.0 - s, 1.0 - s);
+    let (t3, t2, t1) = (pos(3.0 - s), pos(2.0 - s), pos(1.0 - s));
     let (q3, q2, q1) = (p4(t3), p4(t2), p4(t1));
-    let (f, g) = if s < 1.0 {
-        (q3 * t3 - 6.0 * (q2 * t2) + 15.0 * (q1 * t1), q3 - 6.0 * q2 + 15.0 * q1)
-    } else if s < 2.0 {
-        (q3 * t3 - 6.0 * (q2 * t2), q3 - 6.0 * q2)
-    } else if s < 3.0 {
-        (q3 * t3, q3)
-    } else {
-        (0.0, 0.0)
-    };
+    let f = q3 * t3 - 6.0 * (q2 * t2) + 15.0 * (q1 * t1);
+    let g = q3 - 6.0 * q2 + 15.0 * q1;
     let w = SIGMA_2D / (h * h) * f;
     let fr = if r > 0.0 { -5.0 * SIGMA_2D / (h * h * h) * g / r } else { 0.0 };
     (w, fr)
+}
+
+/// max(t, 0), and 0 for NaN (as the comparisons of `w` give), without a branch.
+#[inline]
+fn pos(t: f64) -> f64 {
+    if t > 0.0 { t } else { 0.0 }
 }
 
 /// F(r, h) = W'(r)/r (1/m⁴), so that ∇_a W_ab = F x_ab. Zero at r = 0 (x_ab = 0 there).

@@ -89,6 +89,13 @@ pub struct Scratch {
     inlet_shape: Vec<f64>,
     /// Multi-rate: the accelerations held over the solids' sub-steps.
     held: Vec<[f64; 2]>,
+    /// Per-particle factors of the pair terms, hoisted out of the pair loops:
+    /// m/ρ of the continuity base densities, m/ρⁿ (density diffusion),
+    /// P/ρ̃² (eq. 25) and m/ρ0 (shifting).
+    vol_base: Vec<f64>,
+    vol_carried: Vec<f64>,
+    pr2: Vec<f64>,
+    vol0: Vec<f64>,
 }
 
 /// The reference-configuration neighbours of total-Lagrangian solids, on
@@ -453,12 +460,18 @@ impl Stepper {
             }
             let (u_t, v_t) = (&s.u_t, &s.v_t);
             let base = &s.rho_base;
-            gather(&self.nl, &mut s.drho, |a, row| continuity::density_rate(&c, base, u_t, v_t, a, row));
+            continuity::volumes(&p.mass, base, &mut s.vol_base);
+            let vol = &s.vol_base;
+            gather(&self.nl, &mut s.drho, |a, row| continuity::density_rate(&c, base, vol, (u_t, v_t), a, row));
             s.diffusion.resize(n, 0.0);
             match eos {
-                Some(e) => gather(&self.nl, &mut s.diffusion, |a, row| {
-                    density_diffusion::rate(&c, &p.rho, e.delta, e.sound_speed, a, row)
-                }),
+                Some(e) => {
+                    continuity::volumes(&p.mass, &p.rho, &mut s.vol_carried);
+                    let vol = &s.vol_carried;
+                    gather(&self.nl, &mut s.diffusion, |a, row| {
+                        density_diffusion::rate(&c, (&p.rho, vol), e.delta, e.sound_speed, a, row)
+                    })
+                }
                 None => s.diffusion.fill(0.0),
             }
             for i in 0..n {
@@ -583,18 +596,20 @@ impl Stepper {
             let _g = tracing::info_span!("correction").entered();
             let c = Ctx { p, nl: &self.nl, pairs: &self.pairs };
             let (pr, rho_t, lmat) = (&p.p, &s.rho_t, &s.lmat);
+            pressure_gradient::pressure_over_rho2(pr, rho_t, &mut s.pr2);
+            let pr2 = &s.pr2;
             let difference = self.settings.difference_gradient;
             gather(&self.nl, &mut s.u_hat, |a, row| {
                 if c.p.fixed[a] != 0 || (tl && c.p.is_solid(a) && !coupled) {
                     [0.0, 0.0]
                 } else if tl && c.p.is_solid(a) {
-                    pressure_gradient::pressure_velocity(&c, None, &c.p.mass, pr, rho_t, dt, a, row)
+                    pressure_gradient::pressure_velocity(&c, None, (&c.p.mass, pr2), dt, a, row)
                 } else if c.p.is_solid(a) {
-                    pressure_gradient::pressure_velocity(&c, Some(lmat), &c.p.mass, pr, rho_t, dt, a, row)
+                    pressure_gradient::pressure_velocity(&c, Some(lmat), (&c.p.mass, pr2), dt, a, row)
                 } else if c.p.is_fluid(a) && difference {
                     pressure_gradient::pressure_velocity_difference(&c, &c.p.mass, pr, rho_t, dt, a, row)
                 } else if c.p.is_fluid(a) {
-                    pressure_gradient::pressure_velocity(&c, None, &c.p.mass, pr, rho_t, dt, a, row)
+                    pressure_gradient::pressure_velocity(&c, None, (&c.p.mass, pr2), dt, a, row)
                 } else {
                     [0.0, 0.0]
                 }
@@ -606,8 +621,8 @@ impl Stepper {
                 s.v_t[i] += k * s.u_hat[i][1];
             }
             let (u1, v1) = (&s.u_t, &s.v_t);
-            let base = &s.rho_base;
-            gather(&self.nl, &mut s.drho, |a, row| continuity::density_rate(&c, base, u1, v1, a, row));
+            let (base, vol) = (&s.rho_base, &s.vol_base);
+            gather(&self.nl, &mut s.drho, |a, row| continuity::density_rate(&c, base, vol, (u1, v1), a, row));
             // Deviatoric stress with the new velocity (eq. 5): symplectic in (u, S).
             if has_solid && !tl {
                 s.sdot.resize(n, [0.0; 3]);
@@ -663,7 +678,9 @@ impl Stepper {
             let _g = tracing::info_span!("shifting").entered();
             s.shift.resize(n, [0.0; 4]);
             let c = Ctx { p, nl: &self.nl, pairs: &self.pairs };
-            gather(&self.nl, &mut s.shift, |a, row| shifting::shift(&c, &sp, shift_fraction, dt, a, row));
+            continuity::volumes(&p.mass, &p.rho0, &mut s.vol0);
+            let vol = &s.vol0;
+            gather(&self.nl, &mut s.shift, |a, row| shifting::shift(&c, &sp, (shift_fraction, dt), vol, a, row));
             for i in 0..n {
                 let d = s.shift[i];
                 p.x[i] += d[0];

@@ -239,6 +239,8 @@ pub struct SubSteps {
     coupled: bool,
     /// c of the current step (`mean_velocity_share`).
     pub share: f64,
+    /// P/ρ² of every particle (`pressure_gradient::pressure_over_rho2`).
+    pr2: Vec<f64>,
 }
 
 impl SubSteps {
@@ -337,14 +339,15 @@ impl SubSteps {
         // over all the particle's neighbours (fluid included).
         {
             let ctx = Ctx { p, nl, pairs };
-            let g = &self.c.global;
+            pressure_gradient::pressure_over_rho2(&p.p, &p.rho, &mut self.pr2);
+            let (g, pr2) = (&self.c.global, &self.pr2);
             self.a_p.clear();
             self.a_p.resize(m, [0.0; 2]);
             self.a_p.par_iter_mut().enumerate().with_min_len(128).for_each(|(j, o)| {
                 let a = g[j];
                 if coupled && substepped(p, a) {
                     let row = nl.offsets[a] as usize..nl.offsets[a + 1] as usize;
-                    *o = pressure_gradient::pressure_velocity(&ctx, None, &p.mass, &p.p, &p.rho, 1.0, a, row);
+                    *o = pressure_gradient::pressure_velocity(&ctx, None, (&p.mass, pr2), 1.0, a, row);
                 }
             });
         }

@@ -13,10 +13,25 @@
 
 use super::Ctx;
 
+/// The volumes V_b = m_b/ρ_b of the pair terms, one division per particle
+/// instead of one per pair (it was the slowest instruction of this pass).
+pub fn volumes(mass: &[f64], rho: &[f64], out: &mut Vec<f64>) {
+    out.clear();
+    out.extend(mass.iter().zip(rho).map(|(m, r)| m / r));
+}
+
 /// dρ/dt of particle `a` for the velocity field (u, v) and densities `rho`
 /// (kg/m³/s): the reference densities for the projection step, the carried
-/// densities for the weakly compressible one.
-pub fn density_rate(c: &Ctx, rho: &[f64], u: &[f64], v: &[f64], a: usize, row: std::ops::Range<usize>) -> f64 {
+/// densities for the weakly compressible one. `vol` is m/ρ of the same
+/// densities (`volumes`).
+pub fn density_rate(
+    c: &Ctx,
+    rho: &[f64],
+    vol: &[f64],
+    (u, v): (&[f64], &[f64]),
+    a: usize,
+    row: std::ops::Range<usize>,
+) -> f64 {
     let p = c.p;
     let mut s = 0.0;
     for k in row {
@@ -26,7 +41,7 @@ pub fn density_rate(c: &Ctx, rho: &[f64], u: &[f64], v: &[f64], a: usize, row: s
         }
         let f = c.pairs.f[k];
         let div = (u[a] - u[b]) * c.pairs.dx[k] * f + (v[a] - v[b]) * c.pairs.dy[k] * f;
-        s += p.mass[b] / rho[b] * div;
+        s += vol[b] * div;
     }
     rho[a] * s
 }

@@ -8,8 +8,9 @@
 
 use super::Ctx;
 
-/// D_a (kg/m³/s) for the carried density `rho`.
-pub fn rate(c: &Ctx, rho: &[f64], delta: f64, c0: f64, a: usize, row: std::ops::Range<usize>) -> f64 {
+/// D_a (kg/m³/s) for the carried density `rho`; `vol` is m/ρ of it
+/// (`continuity::volumes`).
+pub fn rate(c: &Ctx, (rho, vol): (&[f64], &[f64]), delta: f64, c0: f64, a: usize, row: std::ops::Range<usize>) -> f64 {
     let p = c.p;
     if !p.is_fluid(a) || delta == 0.0 {
         return 0.0;
@@ -18,7 +19,7 @@ pub fn rate(c: &Ctx, rho: &[f64], delta: f64, c0: f64, a: usize, row: std::ops::
     for k in row {
         let b = c.nl.indices[k] as usize;
         if p.is_liquid(b) {
-            s += p.mass[b] / rho[b] * (rho[b] - rho[a]) * c.pairs.f[k];
+            s += vol[b] * (rho[b] - rho[a]) * c.pairs.f[k];
         }
     }
     -2.0 * delta * p.h[a] * c0 * s

@@ -23,21 +23,25 @@
 use super::Ctx;
 use super::elastic_stress::corrected;
 
-/// û of particle `a` (m/s), with the masses `mass` and provisional densities
-/// `rho_t` of the pair terms.
-#[allow(clippy::too_many_arguments)] // the fields of eq. 25, each a separate array
+/// P/ρ̃² per particle, the factors of eq. 25's pair terms: one division per
+/// particle instead of one per pair.
+pub fn pressure_over_rho2(pressure: &[f64], rho_t: &[f64], out: &mut Vec<f64>) {
+    out.clear();
+    out.extend(pressure.iter().zip(rho_t).map(|(p, r)| p / (r * r)));
+}
+
+/// û of particle `a` (m/s), with the masses `mass` of the pair terms and
+/// `pr2` = P/ρ̃² of the provisional densities (`pressure_over_rho2`).
 pub fn pressure_velocity(
     c: &Ctx,
     lmat: Option<&[[f64; 4]]>,
-    mass: &[f64],
-    pressure: &[f64],
-    rho_t: &[f64],
+    (mass, pr2): (&[f64], &[f64]),
     dt: f64,
     a: usize,
     row: std::ops::Range<usize>,
 ) -> [f64; 2] {
     let p = c.p;
-    let pa = pressure[a] / (rho_t[a] * rho_t[a]);
+    let pa = pr2[a];
     let (mut sx, mut sy) = (0.0, 0.0);
     for k in row {
         let b = c.nl.indices[k] as usize;
@@ -45,7 +49,7 @@ pub fn pressure_velocity(
             continue;
         }
         let (wx, wy) = (c.pairs.f[k] * c.pairs.dx[k], c.pairs.f[k] * c.pairs.dy[k]);
-        let pb = pressure[b] / (rho_t[b] * rho_t[b]);
+        let pb = pr2[b];
         let ((gax, gay), (gbx, gby)) = match lmat {
             Some(l) => (corrected(&l[a], wx, wy), corrected(&l[b], wx, wy)),
             None => ((wx, wy), (wx, wy)),
@@ -119,13 +123,15 @@ mod tests {
         let mut pairs = Pairs::default();
         pairs.compute(&nl, &p.x, &p.y, &p.h, d);
         let c = Ctx { p, nl: &nl, pairs: &pairs };
+        let mut pr2 = Vec::new();
+        pressure_over_rho2(pressure, &p.rho, &mut pr2);
         (0..p.len())
             .map(|a| {
                 let row = nl.offsets[a] as usize..nl.offsets[a + 1] as usize;
                 if difference {
                     pressure_velocity_difference(&c, &p.mass, pressure, &p.rho, 1.0, a, row)
                 } else {
-                    pressure_velocity(&c, None, &p.mass, pressure, &p.rho, 1.0, a, row)
+                    pressure_velocity(&c, None, (&p.mass, &pr2), 1.0, a, row)
                 }
             })
             .collect()

@@ -60,8 +60,16 @@ pub enum ShiftForm {
 
 /// The shift δr of fluid particle `a` and its Taylor-corrected velocity change,
 /// with D = A h² · `fraction` (Δt_elastic/Δt_fluid, at most 1), or D = A h |u_a| Δt
-/// for [`ShiftForm::Velocity`]. Returns [δx, δy, δu, δv].
-pub fn shift(c: &Ctx, sp: &ShiftParams, fraction: f64, dt: f64, a: usize, row: std::ops::Range<usize>) -> [f64; 4] {
+/// for [`ShiftForm::Velocity`]. `vol` is m/ρ0 per particle
+/// (`continuity::volumes`). Returns [δx, δy, δu, δv].
+pub fn shift(
+    c: &Ctx,
+    sp: &ShiftParams,
+    (fraction, dt): (f64, f64),
+    vol: &[f64],
+    a: usize,
+    row: std::ops::Range<usize>,
+) -> [f64; 4] {
     let p = c.p;
     if !p.is_fluid(a) {
         return [0.0; 4];
@@ -76,11 +84,11 @@ pub fn shift(c: &Ctx, sp: &ShiftParams, fraction: f64, dt: f64, a: usize, row: s
         if !sp.near_buffers && p.is_buffer(b) {
             return [0.0; 4];
         }
-        let vol = p.mass[b] / p.rho0[b];
+        let vol = vol[b];
         let wx = c.pairs.f[k] * c.pairs.dx[k];
         let wy = c.pairs.f[k] * c.pairs.dy[k];
         let ratio = c.pairs.w[k] / w_dp;
-        let clump = 1.0 + sp.clump_r * ratio.powi(sp.clump_n);
+        let clump = 1.0 + sp.clump_r * powi(ratio, sp.clump_n);
         gx += vol * clump * wx;
         gy += vol * clump * wy;
         let (du, dv) = (p.u[b] - p.u[a], p.v[b] - p.v[a]);
@@ -104,4 +112,41 @@ pub fn shift(c: &Ctx, sp: &ShiftParams, fraction: f64, dt: f64, a: usize, row: s
         return [sx, sy, 0.0, 0.0];
     }
     [sx, sy, sx * gux + sy * guy, sx * gvx + sy * gvy]
+}
+
+/// xⁿ by binary powering, inlined: the operations of `f64::powi` with a
+/// run-time exponent (the `__powidf2` of compiler-rt and libgcc), so bit for
+/// bit its value, without a library call per pair (2 % of a Taylor–Green
+/// step went to that call). `n` ≥ 0 (`clump_n` is 1 to 8).
+#[inline]
+fn powi(mut x: f64, n: i32) -> f64 {
+    let mut n = n.unsigned_abs();
+    let mut y = if n % 2 == 1 { x } else { 1.0 };
+    loop {
+        n >>= 1;
+        if n == 0 {
+            return y;
+        }
+        x *= x;
+        if n % 2 == 1 {
+            y *= x;
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::powi;
+
+    #[test]
+    fn powi_is_f64_powi_bit_for_bit() {
+        for n in 0..=8 {
+            for i in 0..500 {
+                let x = 0.003 + 0.0137 * i as f64;
+                // black_box keeps the exponent a run-time value, as in `shift`.
+                let want = x.powi(std::hint::black_box(n));
+                assert_eq!(powi(x, n).to_bits(), want.to_bits(), "x = {x}, n = {n}");
+            }
+        }
+    }
 }
