@@ -64,14 +64,38 @@ pub fn dw_dr(r: f64, h: f64) -> f64 {
 /// Taylor–Green step).
 #[inline]
 pub fn w_and_grad_factor(r: f64, h: f64) -> (f64, f64) {
-    let s = r / h;
-    let (t3, t2, t1) = (pos(3.0 - s), pos(2.0 - s), pos(1.0 - s));
-    let (q3, q2, q1) = (p4(t3), p4(t2), p4(t1));
-    let f = q3 * t3 - 6.0 * (q2 * t2) + 15.0 * (q1 * t1);
-    let g = q3 - 6.0 * q2 + 15.0 * q1;
-    let w = SIGMA_2D / (h * h) * f;
-    let fr = if r > 0.0 { -5.0 * SIGMA_2D / (h * h * h) * g / r } else { 0.0 };
-    (w, fr)
+    Scales::new(h).w_and_grad_factor(r)
+}
+
+/// The h-dependent factors of W and F, σ/h² and −5σ/h³, for a run of
+/// pairs with the same h_ab (one material): two divisions per row instead
+/// of per pair. `Scales::new(h).w_and_grad_factor(r)` is bit for bit
+/// `w_and_grad_factor(r, h)`.
+#[derive(Clone, Copy, Debug)]
+pub struct Scales {
+    pub h: f64,
+    w: f64,
+    f: f64,
+}
+
+impl Scales {
+    #[inline]
+    pub fn new(h: f64) -> Self {
+        Scales { h, w: SIGMA_2D / (h * h), f: -5.0 * SIGMA_2D / (h * h * h) }
+    }
+
+    /// (W(r, h), F(r, h)) for this h.
+    #[inline]
+    pub fn w_and_grad_factor(&self, r: f64) -> (f64, f64) {
+        let s = r / self.h;
+        let (t3, t2, t1) = (pos(3.0 - s), pos(2.0 - s), pos(1.0 - s));
+        let (q3, q2, q1) = (p4(t3), p4(t2), p4(t1));
+        let f = q3 * t3 - 6.0 * (q2 * t2) + 15.0 * (q1 * t1);
+        let g = q3 - 6.0 * q2 + 15.0 * q1;
+        let w = self.w * f;
+        let fr = if r > 0.0 { self.f * g / r } else { 0.0 };
+        (w, fr)
+    }
 }
 
 /// max(t, 0), and 0 for NaN (as the comparisons of `w` give), without a branch.

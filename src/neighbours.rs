@@ -455,9 +455,13 @@ struct Gather<'a> {
 }
 
 impl Gather<'_> {
-    /// Calls `f` with every neighbour of `i` (in cell order, not sorted).
+    /// Appends every neighbour of `i` to `buf` (in cell order, not sorted).
+    ///
+    /// Each candidate is written, and the end moves on only for a hit: no
+    /// branch on the outcome of the pair test, which a third of the
+    /// candidates pass in no predictable pattern.
     #[inline]
-    fn for_each(&self, i: usize, mut f: impl FnMut(u32)) {
+    fn append(&self, i: usize, buf: &mut Vec<u32>) {
         let nx = self.grid.ax.cells;
         let c = self.cell[i];
         let (cx, cy) = (c % nx, c / nx);
@@ -469,12 +473,17 @@ impl Gather<'_> {
                 for &(c0, c1) in &cols[..ncols] {
                     let s = self.cell_start[(r * nx + c0) as usize] as usize;
                     let e = self.cell_start[(r * nx + c1) as usize + 1] as usize;
+                    let mut len = buf.len();
+                    buf.resize(len + (e - s), 0);
+                    let out = &mut buf[len..];
+                    let mut m = 0;
                     for (&j, &other) in self.order[s..e].iter().zip(&self.sorted[s..e]) {
                         let hit = j as usize != i && is_pair(&self.domain, self.kappa, me, other);
-                        if hit {
-                            f(j);
-                        }
+                        out[m] = j;
+                        m += usize::from(hit);
                     }
+                    len += m;
+                    buf.truncate(len);
                 }
             }
         }
@@ -485,7 +494,7 @@ impl Gather<'_> {
         buf.clear();
         for (k, c) in counts.iter_mut().enumerate() {
             let start = buf.len();
-            self.for_each(r0 + k, |j| buf.push(j));
+            self.append(r0 + k, buf);
             buf[start..].sort_unstable();
             *c = (buf.len() - start) as u32;
         }

@@ -50,6 +50,7 @@ impl Pairs {
         }
         rows.par_iter_mut().with_min_len(256).for_each(|(a, dx, dy, r2, f, hh, ww)| {
             let a = *a;
+            let mut scales = kernel::Scales::new(h[a]);
             for (k, &b) in nl.neighbours(a).iter().enumerate() {
                 let b = b as usize;
                 let sx = domain.min_image(0, x[a] - x[b]);
@@ -60,7 +61,10 @@ impl Pairs {
                 dy[k] = sy;
                 r2[k] = rr;
                 hh[k] = hab;
-                (ww[k], f[k]) = kernel::w_and_grad_factor(rr.sqrt(), hab);
+                if hab.to_bits() != scales.h.to_bits() {
+                    scales = kernel::Scales::new(hab);
+                }
+                (ww[k], f[k]) = scales.w_and_grad_factor(rr.sqrt());
             }
         });
     }
