@@ -106,7 +106,7 @@ pub enum RestoreError {
     #[error("checkpoint array `{name}` has {found} values, expected {expected}")]
     Length { name: String, found: usize, expected: usize },
     #[error(
-        "the case file differs from the one the checkpoint came from in {0}; only [time] t_end, multirate and max_substeps and the output and checkpoint cadences may change on a restart"
+        "the case file differs from the one the checkpoint came from in {0}; only [time] t_end, elastic, multirate and max_substeps, [pressure.cg] refactor_iterations and the output and checkpoint cadences may change on a restart"
     )]
     CaseChanged(String),
 }
@@ -120,6 +120,10 @@ pub fn incompatible_changes(old: &CaseFile, new: &CaseFile) -> Vec<&'static str>
     // from multi-rate, or its cap changed): the state is the same.
     n.time.multirate = old.time.multirate;
     n.time.max_substeps = old.time.max_substeps;
+    // So may the elastic-wave Courant number of the solids' (sub-)steps, and
+    // when cholesky-pcg refreshes its factor: the state is the same.
+    n.time.elastic = old.time.elastic;
+    n.pressure.cg.refactor_iterations = old.pressure.cg.refactor_iterations;
     n.output.every = old.output.every;
     n.output.vtk = old.output.vtk;
     n.checkpoint = old.checkpoint;
@@ -161,6 +165,15 @@ pub fn allowed_changes(old: &CaseFile, new: &CaseFile) -> Vec<String> {
     }
     if old.time.max_substeps != new.time.max_substeps {
         v.push(format!("[time] max_substeps {:?} -> {:?}", old.time.max_substeps, new.time.max_substeps));
+    }
+    if old.time.elastic != new.time.elastic {
+        v.push(format!("[time] elastic {:?} -> {:?}", old.time.elastic, new.time.elastic));
+    }
+    if old.pressure.cg.refactor_iterations != new.pressure.cg.refactor_iterations {
+        v.push(format!(
+            "[pressure.cg] refactor_iterations {} -> {}",
+            old.pressure.cg.refactor_iterations, new.pressure.cg.refactor_iterations
+        ));
     }
     if old.output.every != new.output.every {
         v.push(format!("[output] every {:?} -> {:?}", old.output.every, new.output.every));

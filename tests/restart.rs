@@ -197,9 +197,10 @@ fn sigterm_writes_a_checkpoint_and_exits_130() {
     let _ = std::fs::remove_dir_all(&dir);
 }
 
-/// A long run may be switched to or from multi-rate stepping, or its cap
-/// changed, on a restart (the state is the same); anything else in `[time]`
-/// (here the elastic Courant number) still refuses.
+/// A long run may be switched to or from multi-rate stepping, its cap or the
+/// solids' elastic Courant number changed, and cholesky-pcg's refresh
+/// threshold, on a restart (the state is the same); anything else in
+/// `[time]` (here the fluid's Courant number) still refuses.
 #[test]
 fn restart_may_change_the_multirate_settings() {
     let src = std::fs::read_to_string(
@@ -213,7 +214,12 @@ fn restart_may_change_the_multirate_settings() {
     let changes = sphfsi::checkpoint::allowed_changes(&old, &new);
     assert!(changes.iter().any(|c| c.contains("[time] multirate false -> true")), "{changes:?}");
     assert!(changes.iter().any(|c| c.contains("max_substeps None -> Some(40)")), "{changes:?}");
-    let courant = src.replace("[time]\n", "[time]\nelastic = 0.1\n");
+    let elastic = src.replace("[time]\n", "[time]\nelastic = 0.1\n");
+    let new = sphfsi::case::parse(&elastic, "elastic.toml").unwrap();
+    assert!(sphfsi::checkpoint::incompatible_changes(&old, &new).is_empty());
+    let changes = sphfsi::checkpoint::allowed_changes(&old, &new);
+    assert!(changes.iter().any(|c| c.contains("[time] elastic None -> Some(0.1)")), "{changes:?}");
+    let courant = src.replace("[time]\n", "[time]\ncfl = 0.05\n");
     let bad = sphfsi::case::parse(&courant, "bad.toml").unwrap();
     assert_eq!(sphfsi::checkpoint::incompatible_changes(&old, &bad), vec!["time"]);
 }

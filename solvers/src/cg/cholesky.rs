@@ -32,6 +32,7 @@ impl SymbolicCache {
         if same {
             self.reused += 1;
         } else {
+            let _g = tracing::info_span!("ppe_analysis").entered();
             self.symbolic = None;
             let symbolic = factorize_symbolic_cholesky(sa, Side::Lower, Default::default(), Default::default())
                 .map_err(|e| format!("{e:?}"))?;
@@ -61,6 +62,7 @@ pub(super) fn factorize(
 ) -> Result<(), SolveError> {
     let par = Par::Seq;
     let symbolic = cache.get(a).map_err(chol_error)?;
+    let _g = tracing::info_span!("ppe_factor").entered();
     l_values.clear();
     l_values.resize(symbolic.len_val(), 0.0);
     let mut mem = MemBuffer::new(symbolic.factorize_numeric_llt_scratch::<f64>(par, Default::default()));

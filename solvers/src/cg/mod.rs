@@ -294,6 +294,37 @@ fn track_asymmetry(asym: &mut (f64, usize), vr: f64, vt: f64, j: usize) {
 /// binary search in the other row; no per-row allocation. It forms the same
 /// sums in the same order as [`general_rows`], so S is bit for bit the same.
 /// `None` when the input is not of that form.
+/// For every entry k = (a, b) of the operator, the index of the entry
+/// (b, a), or `u32::MAX` when row b does not list a. The rows are strictly
+/// increasing (checked by the caller), so as a runs up, the entries (·, b)
+/// are met in the order row b lists them: one cursor per row, moved only
+/// forward, finds every mirror in one sequential pass over the entries (a
+/// binary search per entry was ~70 % of the assembly).
+fn mirrors(op: &crate::PoissonOperator) -> Vec<u32> {
+    let n = op.n();
+    let mut cursor: Vec<u32> = op.offsets[..n].to_vec();
+    let mut out = vec![u32::MAX; op.indices.len()];
+    for a in 0..n {
+        for k in op.row(a) {
+            let b = op.indices[k] as usize;
+            if b >= n {
+                continue; // a malformed row; check_row refuses it if it is read
+            }
+            let end = op.offsets[b + 1];
+            let mut c = cursor[b];
+            while c < end && (op.indices[c as usize] as usize) < a {
+                c += 1;
+            }
+            if c < end && op.indices[c as usize] as usize == a {
+                out[k] = c;
+                c += 1;
+            }
+            cursor[b] = c;
+        }
+    }
+    out
+}
+
 fn symmetric_rows(problem: &PressureProblem, rows: &[usize], unknown_of: &[u32]) -> Result<Option<Csr>, SolveError> {
     let op = &problem.op;
     let nu = rows.len();
@@ -327,6 +358,7 @@ fn symmetric_rows(problem: &PressureProblem, rows: &[usize], unknown_of: &[u32])
         }
         row_ptr.push(total as u32);
     }
+    let mirror = mirrors(op);
     let nnz = total as usize;
     let mut col_idx = vec![0u32; nnz];
     let mut val = vec![0.0f64; nnz];
@@ -362,10 +394,9 @@ fn symmetric_rows(problem: &PressureProblem, rows: &[usize], unknown_of: &[u32])
                     continue;
                 }
                 let j = j as usize;
-                let rb = op.row(b);
-                let vt = match op.indices[rb.clone()].binary_search(&(a as u32)) {
-                    Ok(o) => problem.weight[b] * op.coeff[rb.start + o],
-                    Err(_) => return (0.0, asym, false),
+                let vt = match mirror[k] {
+                    u32::MAX => return (0.0, asym, false),
+                    o => problem.weight[b] * op.coeff[o as usize],
                 };
                 track_asymmetry(&mut asym, vr, vt, j);
                 if diag_at.is_none() && j > i {
@@ -844,7 +875,10 @@ impl ConjugateGradient {
             return Err(SolveError::Malformed(format!("tolerance {} is not finite and ≥ 0", s.tolerance)));
         }
         let t0 = Instant::now();
-        let sys = assemble(problem)?;
+        let sys = {
+            let _g = tracing::info_span!("ppe_assembly").entered();
+            assemble(problem)?
+        };
         let t1 = Instant::now();
         self.report.unknowns = sys.n();
         self.report.nonzeros = sys.mat.compute_nnz();
@@ -863,6 +897,7 @@ impl ConjugateGradient {
         } else {
             match s.method {
                 CgMethod::Pcg => {
+                    let _g = tracing::info_span!("ppe_pcg").entered();
                     let pc = &mut JacobiPreconditioner;
                     pcg(&sys, pc, &mut x, s.tolerance, s.max_iterations, &mut self.work, &mut self.history, on_iterate)?
                 }

@@ -108,6 +108,7 @@ impl ReusedFactor {
         let mut spent = 0;
         if self.usable_for(sys) {
             let cap = s.refactor_iterations.min(s.max_iterations);
+            let _g = tracing::info_span!("ppe_pcg").entered();
             let mut pc = FactorPreconditioner { f: self, column: Mat::zeros(self.keys.len(), 1) };
             let out = pcg(sys, &mut pc, x, s.tolerance, cap, w, history, |_| {})?;
             if out.converged {
