@@ -131,9 +131,9 @@ fn wall_viscous(c: &Ctx, beta_max: f64, b: usize, row: std::ops::Range<usize>) -
         }
         // The fluid's offset from the wall particle: x_a − x_b = −(dx, dy) of b's row.
         let beta = walls::ghost_beta(p, b, -c.pairs.dx[k], -c.pairs.dy[k], beta_max);
-        let r2 = c.pairs.r2[k];
+        let r2 = c.pairs.r2(k);
         let xdotgrad = c.pairs.f[k] * r2;
-        let s = p.mass[b] * 2.0 * p.mu[a] * xdotgrad / (p.rho0[a] * p.rho0[b] * (r2 + eta2(c.pairs.h[k])));
+        let s = p.mass[b] * 2.0 * p.mu[a] * xdotgrad / (p.rho0[a] * p.rho0[b] * (r2 + eta2(c.pairs.h_ab(a, b))));
         fx -= p.mass[a] * s * beta * (p.u[a] - p.u[b]);
         fy -= p.mass[a] * s * beta * (p.v[a] - p.v[b]);
     }

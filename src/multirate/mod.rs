@@ -167,7 +167,7 @@ fn viscosity_factors(
     k: usize,
 ) -> [f64; 2] {
     let b = nl.indices[k] as usize;
-    let (r2, h) = (pairs.r2[k], pairs.h[k]);
+    let (r2, h) = (pairs.r2(k), pairs.h_ab(a, b));
     let s = h / (r2 + 0.01 * h * h);
     let cbar = 0.5 * (sound[a] + sound[b]);
     let rhobar = 0.5 * (p.rho[a] + p.rho[b]);
@@ -188,9 +188,11 @@ fn compact_list(
     out_nl.offsets.clear();
     out_nl.indices.clear();
     let o = out_pairs;
-    for v in [&mut o.dx, &mut o.dy, &mut o.r2, &mut o.f, &mut o.h, &mut o.w] {
+    for v in [&mut o.dx, &mut o.dy, &mut o.f, &mut o.w] {
         v.clear();
     }
+    o.h.clear();
+    o.h.extend(rows.iter().map(|&a| pairs.h[a]));
     out_nl.offsets.push(0);
     for &a in rows {
         for k in nl.offsets[a] as usize..nl.offsets[a + 1] as usize {
@@ -201,9 +203,7 @@ fn compact_list(
             out_nl.indices.push(local[b]);
             o.dx.push(pairs.dx[k]);
             o.dy.push(pairs.dy[k]);
-            o.r2.push(pairs.r2[k]);
             o.f.push(pairs.f[k]);
-            o.h.push(pairs.h[k]);
             o.w.push(pairs.w[k]);
             entry(k);
         }

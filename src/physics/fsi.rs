@@ -54,10 +54,10 @@ pub fn viscous_pair(c: &Ctx, normals: &[[f64; 2]], beta_max: f64, f: usize, s: u
     // Offset of the fluid particle from the solid one, whichever row this is.
     let (sx, sy) = (sign * c.pairs.dx[k], sign * c.pairs.dy[k]);
     let beta = ghost_beta(normals[s], p.wall_depth[s], sx, sy, beta_max);
-    let r2 = c.pairs.r2[k];
+    let r2 = c.pairs.r2(k);
     let xdotgrad = c.pairs.f[k] * r2;
     let vs = p.mass[s] / p.rho[s];
-    let coef = vs * 2.0 * p.mu[f] * xdotgrad / (p.rho0[f] * (r2 + eta2(c.pairs.h[k])));
+    let coef = vs * 2.0 * p.mu[f] * xdotgrad / (p.rho0[f] * (r2 + eta2(c.pairs.h_ab(f, s))));
     [coef * beta * (p.u[f] - p.u[s]), coef * beta * (p.v[f] - p.v[s])]
 }
 

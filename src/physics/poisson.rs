@@ -30,9 +30,9 @@ pub fn coefficients(
             *o = 0.0;
             continue;
         }
-        let r2 = c.pairs.r2[k];
+        let r2 = c.pairs.r2(k);
         let s = rho_t[a] + rho_t[b];
-        *o = -8.0 * mass[b] / (s * s) * c.pairs.f[k] * r2 / (r2 + eta2(c.pairs.h[k]));
+        *o = -8.0 * mass[b] / (s * s) * c.pairs.f[k] * r2 / (r2 + eta2(c.pairs.h_ab(a, b)));
         if share != 1.0 {
             *o *= crate::multirate::pair_scale(
                 share,

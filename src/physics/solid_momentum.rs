@@ -135,7 +135,7 @@ pub fn acceleration(
 fn viscosity(c: &Ctx, num: &SolidNumerics, sound: &[f64], a: usize, k: usize) -> f64 {
     let p = c.p;
     let b = c.nl.indices[k] as usize;
-    let (dx, dy, r2, h) = (c.pairs.dx[k], c.pairs.dy[k], c.pairs.r2[k], c.pairs.h[k]);
+    let (dx, dy, r2, h) = (c.pairs.dx[k], c.pairs.dy[k], c.pairs.r2(k), c.pairs.h_ab(a, b));
     let vdotx = ((p.u[a] - p.u[b]) * dx + (p.v[a] - p.v[b]) * dy).min(0.0);
     let mu = h * vdotx / (r2 + 0.01 * h * h);
     let cbar = 0.5 * (sound[a] + sound[b]);

@@ -176,7 +176,7 @@ pub fn quadratic_rows(c0: &Ctx, a: usize, row: std::ops::Range<usize>) -> [f64; 
         if !same_body(c0, a, b) {
             continue;
         }
-        let h = c0.pairs.h[k];
+        let h = c0.pairs.h_ab(a, b);
         let w = p.mass[b] / p.rho0[b] * c0.pairs.w[k];
         let q = basis(-c0.pairs.dx[k], -c0.pairs.dy[k], h);
         for i in 0..5 {
@@ -262,7 +262,7 @@ pub fn quadratic_weights(c0: &Ctx, rows: &[[f64; 10]], out: &mut Vec<[f64; 4]>) 
 #[inline]
 fn pair_weights(c0: &Ctx, rows: &[[f64; 10]], a: usize, b: usize, k: usize) -> ([f64; 2], [f64; 2]) {
     let p = c0.p;
-    let h = c0.pairs.h[k];
+    let h = c0.pairs.h_ab(a, b);
     let w = c0.pairs.w[k] / h;
     let (dx, dy) = (c0.pairs.dx[k], c0.pairs.dy[k]);
     let qab = basis(-dx, -dy, h);

@@ -43,9 +43,9 @@ pub fn acceleration(
             // The ghost particle takes the fluid's viscosity (seed section V).
             (beta * (p.u[a] - p.u[b]), beta * (p.v[a] - p.v[b]), p.mu[a])
         };
-        let r2 = c.pairs.r2[k];
+        let r2 = c.pairs.r2(k);
         let xdotgrad = c.pairs.f[k] * r2; // x_ab·∇_a W_ab ≤ 0
-        let s = p.mass[b] * (p.mu[a] + mu_b) * xdotgrad / (p.rho0[a] * p.rho0[b] * (r2 + eta2(c.pairs.h[k])));
+        let s = p.mass[b] * (p.mu[a] + mu_b) * xdotgrad / (p.rho0[a] * p.rho0[b] * (r2 + eta2(c.pairs.h_ab(a, b))));
         ax += s * ux;
         ay += s * uy;
     }
