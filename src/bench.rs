@@ -4,10 +4,11 @@
 //! pressure iterations per step and the time per phase (from the `tracing`
 //! spans), and writes them as CSV. Speed is measured here, never in tests.
 
-use crate::case::model::SolverKind;
+use crate::case::model::{CgMethodSpec, SolverKind};
 use crate::sim::Simulation;
 use crate::timing::PhaseTable;
 use anyhow::Context;
+use clap::ValueEnum;
 use std::io::Write;
 use std::path::Path;
 use std::time::Instant;
@@ -64,6 +65,8 @@ pub struct BenchOptions<'a> {
     /// Case files benchmarked after the Taylor–Green sizes (named by file stem in the CSV).
     pub cases: &'a [std::path::PathBuf],
     pub solvers: &'a [SolverKind],
+    /// `[pressure.cg] method` for the cg runs (each case's own when empty).
+    pub cg_methods: &'a [CgMethodSpec],
     pub threads: &'a [usize],
     pub steps: u64,
     pub csv: &'a Path,
@@ -92,13 +95,33 @@ pub fn bench(opts: &BenchOptions, phases: &PhaseTable) -> anyhow::Result<()> {
         let label = path.file_stem().map_or_else(|| path.display().to_string(), |s| s.to_string_lossy().into_owned());
         runs.push((label, path.display().to_string(), src));
     }
+    // (solver, cg method): every cg method given, or the case's own.
+    let mut variants: Vec<(SolverKind, Option<CgMethodSpec>)> = Vec::new();
+    for &solver in opts.solvers {
+        if solver == SolverKind::Cg && !opts.cg_methods.is_empty() {
+            variants.extend(opts.cg_methods.iter().map(|&m| (solver, Some(m))));
+        } else {
+            variants.push((solver, None));
+        }
+    }
     for (label, file, src) in &runs {
-        for &solver in opts.solvers {
+        for &(solver, method) in &variants {
             for &threads in opts.threads {
                 let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build()?;
-                let case = crate::case::parse(src, file)?;
+                let mut case = crate::case::parse(src, file)?;
+                if let Some(m) = method {
+                    case.pressure.cg.method = m;
+                }
+                let name = match solver {
+                    SolverKind::Cg => {
+                        let m = case.pressure.cg.method.to_possible_value().expect("no skipped variants");
+                        format!("cg:{}", m.get_name())
+                    }
+                    _ => String::new(),
+                };
                 let mut sim = Simulation::new(case, file, src)?;
                 sim.set_solver(solver).map_err(anyhow::Error::msg)?;
+                let name = if name.is_empty() { sim.stepper.solver.name().to_string() } else { name };
                 let np = sim.particles.len();
                 // One warm-up step (allocations, first neighbour search), then the timed steps.
                 pool.install(|| -> anyhow::Result<()> {
@@ -126,18 +149,10 @@ pub fn bench(opts: &BenchOptions, phases: &PhaseTable) -> anyhow::Result<()> {
                     .collect::<Vec<_>>()
                     .join(", ");
                 let mem = peak_rss() as f64 / np as f64;
-                println!(
-                    "{label:>24} {np:>9} {:>7} {threads:>7} {rate:>14.3e} {iters:>10.1}   {per}",
-                    sim.stepper.solver.name()
-                );
+                println!("{label:>24} {np:>9} {name:>7} {threads:>7} {rate:>14.3e} {iters:>10.1}   {per}");
                 // Phases as `name=µs` pairs, `;`-separated (no commas inside the field).
                 let phase_field = per.replace(", ", ";").replace(' ', "=");
-                writeln!(
-                    csv,
-                    "{label},{np},{},{threads},{},{rate:e},{iters},{mem},{phase_field}",
-                    sim.stepper.solver.name(),
-                    opts.steps
-                )?;
+                writeln!(csv, "{label},{np},{name},{threads},{},{rate:e},{iters},{mem},{phase_field}", opts.steps)?;
                 csv.flush()?;
             }
         }

@@ -79,6 +79,9 @@ enum Command {
         cases: Vec<PathBuf>,
         #[arg(long, value_enum, value_delimiter = ',', default_value = "jacobi,cg,wcsph")]
         pressure: Vec<SolverKind>,
+        /// `[pressure.cg] method`s to run the cg solver with (each case's own when not given).
+        #[arg(long, value_enum, value_delimiter = ',')]
+        cg_method: Vec<sphfsi::case::model::CgMethodSpec>,
         #[arg(long, value_delimiter = ',', default_value = "1,2")]
         threads: Vec<usize>,
         /// Timed steps per run (after one warm-up step).
@@ -116,12 +119,13 @@ fn main() -> ExitCode {
             finish(resume(&out, &opts), quiet, &table)
         }
         Command::Inspect { checkpoint } => inspect(&checkpoint),
-        Command::Bench { sizes, cases, pressure, threads, steps, csv } => {
+        Command::Bench { sizes, cases, pressure, cg_method, threads, steps, csv } => {
             let sizes = sizes.unwrap_or_else(|| if cases.is_empty() { vec![50, 100, 200] } else { Vec::new() });
             let opts = sphfsi::bench::BenchOptions {
                 sizes: &sizes,
                 cases: &cases,
                 solvers: &pressure,
+                cg_methods: &cg_method,
                 threads: &threads,
                 steps,
                 csv: &csv,

@@ -70,6 +70,7 @@ pub fn make_solver(case: &CaseFile, kind: SolverKind) -> Result<Box<dyn Pressure
                     CgMethodSpec::FaerCg => CgMethod::FaerCg,
                     CgMethodSpec::Cholesky => CgMethod::Cholesky,
                     CgMethodSpec::CholeskyPcg => CgMethod::CholeskyPcg,
+                    CgMethodSpec::AmgPcg => CgMethod::AmgPcg,
                 },
                 refactor_iterations: c.refactor_iterations,
             }))

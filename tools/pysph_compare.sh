@@ -148,27 +148,26 @@ pysph_case isph 0.02 0.5 --scheme isph --shift-freq 1 --timestep 5e-3 "${common[
 
 # ---------------------------------------------------------------------------------------------
 # 3. sphfsi bench, the same size, one thread, after PySPH (never at the same time).
-note "sphfsi bench: 2500 particles, wcsph, jacobi, cg, 1 thread, $steps steps each"
-solvers=wcsph,jacobi,cg
-"$sphfsi" bench --sizes 50 --pressure "$solvers" --threads 1 --steps "$steps" \
+note "sphfsi bench: 2500 particles, wcsph, jacobi, cg (pcg and amg-pcg), 1 thread, $steps steps each"
+"$sphfsi" bench --sizes 50 --pressure wcsph,jacobi,cg --cg-method pcg,amg-pcg --threads 1 --steps "$steps" \
     --csv "$out/sphfsi_bench.csv" >"$out/sphfsi_bench.log" 2>&1 \
     || { tail -n 30 "$out/sphfsi_bench.log" >&2; die "sphfsi bench failed; log: $out/sphfsi_bench.log"; }
 
 # ---------------------------------------------------------------------------------------------
 # 4. Table and CSV.
-awk -v solvers="$solvers" -v csv="$out/compare.csv" '
+awk -v csv="$out/compare.csv" '
     FILENAME == ARGV[1] && $1 == "PYSPH_RESULT" {  # PYSPH_RESULT scheme particles steps run_took
         pn[$2] = $3; ps[$2] = $4; pw[$2] = $5; next
     }
-    FILENAME == ARGV[2] && FNR > 1 {                # sphfsi bench CSV
-        split($0, f, ","); split(solvers, name, ",")
-        s = name[f[2] + 1]; sn[s] = f[1] + 0; ss[s] = f[4] + 0; sr[s] = f[5] + 0; si[s] = f[6] + 0
+    FILENAME == ARGV[2] && FNR > 1 {                # sphfsi bench CSV: case,particles,solver,threads,steps,rate,iters,...
+        split($0, f, ",")
+        s = f[3]; sn[s] = f[2] + 0; ss[s] = f[5] + 0; sr[s] = f[6] + 0; si[s] = f[7] + 0
     }
     function row(family, p, s) {
         if (!(p in pn)) { print "pysph_compare: missing PySPH result for " p > "/dev/stderr"; exit 1 }
         if (!(s in sr)) { print "pysph_compare: missing sphfsi result for " s > "/dev/stderr"; exit 1 }
         prate = pn[p] * ps[p] / pw[p]
-        printf "%-19s %-6s %9d %6d %7.2f %10.3e   %-6s %9d %6d %9.1f %10.3e %7.2f\n", family, p, pn[p], \
+        printf "%-19s %-6s %9d %6d %7.2f %10.3e   %-10s %9d %6d %9.1f %10.3e %7.2f\n", family, p, pn[p], \
             ps[p], pw[p], prate, s, sn[s], ss[s], si[s], sr[s], sr[s] / prate
         printf "%s,%s,%d,%d,%.6g,%.6e,%s,%d,%d,%.6g,%.6e,%.6g\n", \
             family, p, pn[p], ps[p], pw[p], prate, s, sn[s], ss[s], si[s], sr[s], sr[s] / prate > csv
@@ -177,13 +176,14 @@ awk -v solvers="$solvers" -v csv="$out/compare.csv" '
         print "family,pysph_scheme,pysph_particles,pysph_steps,pysph_run_took_s,pysph_particle_steps_per_s," \
               "sphfsi_solver,sphfsi_particles,sphfsi_steps,sphfsi_iterations_per_step,sphfsi_particle_steps_per_s," \
               "ratio_sphfsi_over_pysph" > csv
-        printf "%-19s %-6s %9s %6s %7s %10s   %-6s %9s %6s %9s %10s %7s\n", "", "PySPH", "", "", "loop", \
+        printf "%-19s %-6s %9s %6s %7s %10s   %-10s %9s %6s %9s %10s %7s\n", "", "PySPH", "", "", "loop", \
             "", "sphfsi", "", "", "pressure", "", "sphfsi/"
-        printf "%-19s %-6s %9s %6s %7s %10s   %-6s %9s %6s %9s %10s %7s\n", "family", "scheme", "particles", \
+        printf "%-19s %-6s %9s %6s %7s %10s   %-10s %9s %6s %9s %10s %7s\n", "family", "scheme", "particles", \
             "steps", "wall s", "part-st/s", "solver", "particles", "steps", "iter/step", "part-st/s", "PySPH"
         row("weakly-compressible", "wcsph", "wcsph")
         row("projection", "isph", "jacobi")
-        row("projection", "isph", "cg")
+        row("projection", "isph", "cg:pcg")
+        row("projection", "isph", "cg:amg-pcg")
     }
 ' "$out/pysph_results.txt" "$out/sphfsi_bench.csv"
 

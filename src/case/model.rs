@@ -483,7 +483,7 @@ pub enum GradientSpec {
 }
 
 /// The algorithm of `[pressure.cg]`.
-#[derive(Clone, Copy, Debug, Default, Deserialize, PartialEq, Eq)]
+#[derive(Clone, Copy, Debug, Default, Deserialize, PartialEq, Eq, clap::ValueEnum)]
 #[serde(rename_all = "kebab-case")]
 pub enum CgMethodSpec {
     /// Jacobi-preconditioned CG (ours, parallel, deterministic).
@@ -496,6 +496,8 @@ pub enum CgMethodSpec {
     /// CG preconditioned by the Cholesky factor of an earlier step, refreshed
     /// when it needs more than `refactor_iterations` iterations.
     CholeskyPcg,
+    /// CG preconditioned by a smoothed-aggregation multigrid V-cycle.
+    AmgPcg,
 }
 
 #[derive(Clone, Copy, Debug, Deserialize, PartialEq)]

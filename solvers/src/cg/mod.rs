@@ -2,7 +2,8 @@
 //! as one symmetric linear system, solved by a Jacobi-preconditioned CG of our
 //! own, by faer's CG (cross-check), by faer's sparse Cholesky (direct,
 //! `cholesky.rs`), or by CG preconditioned with the Cholesky factor of an
-//! earlier step's matrix (`reused.rs`).
+//! earlier step's matrix (`reused.rs`), or by CG preconditioned with an
+//! algebraic multigrid cycle (`amg.rs`).
 //!
 //! The rows `Σ_b B_ab (P_a − P_b) = rhs_a` are not symmetric when masses
 //! differ. Multiplied by the row weight m_a (DESIGN.md, "eq. 23 as a matrix
@@ -38,6 +39,7 @@
 //! builds symmetrise by averaging, (m_a B_ab + m_b B_ba)/2, and report the
 //! largest asymmetry in [`CgReport::asymmetry`].
 
+mod amg;
 mod cholesky;
 mod reused;
 
@@ -73,6 +75,9 @@ pub enum CgMethod {
     /// CG preconditioned by the Cholesky factor of an earlier step's S,
     /// refactored when it no longer converges fast (`reused.rs`).
     CholeskyPcg,
+    /// CG preconditioned by one V-cycle of smoothed-aggregation algebraic
+    /// multigrid, built from each step's S (`amg.rs`).
+    AmgPcg,
 }
 
 /// Settings of the CG pressure step (case file `[pressure.cg]`).
@@ -127,6 +132,8 @@ pub struct CgReport {
     pub symbolic_reuses: u64,
     /// `CholeskyPcg`: numeric factorisations so far.
     pub factorisations: u64,
+    /// `AmgPcg`: levels of the last hierarchy (the coarsest, solved densely, included).
+    pub amg_levels: usize,
 }
 
 /// The CG pressure step.
@@ -904,6 +911,24 @@ impl ConjugateGradient {
                 CgMethod::FaerCg => faer_cg(&sys, &mut x, s.tolerance, s.max_iterations, &mut self.work)?,
                 CgMethod::Cholesky => cholesky(&sys, &mut x, &mut self.work, &mut self.symbolic)?,
                 CgMethod::CholeskyPcg => self.reused.solve(&sys, &mut x, &s, &mut self.work, &mut self.history)?,
+                CgMethod::AmgPcg => {
+                    let mut pc = {
+                        let _g = tracing::info_span!("ppe_amg_setup").entered();
+                        amg::Amg::new(&sys)
+                    };
+                    self.report.amg_levels = pc.sizes().len();
+                    let _g = tracing::info_span!("ppe_pcg").entered();
+                    pcg(
+                        &sys,
+                        &mut pc,
+                        &mut x,
+                        s.tolerance,
+                        s.max_iterations,
+                        &mut self.work,
+                        &mut self.history,
+                        on_iterate,
+                    )?
+                }
             }
         };
         let t2 = Instant::now();
@@ -1179,7 +1204,7 @@ mod tests {
     fn agree_periodic_singular() {
         let s = lattice(24, 24, true, 0.0, 2);
         check_agreement(&s, "periodic");
-        for method in [CgMethod::Pcg, CgMethod::FaerCg, CgMethod::Cholesky, CgMethod::CholeskyPcg] {
+        for method in [CgMethod::Pcg, CgMethod::FaerCg, CgMethod::Cholesky, CgMethod::CholeskyPcg, CgMethod::AmgPcg] {
             let tol = 1e-8;
             let (p, st) = solve_with(&s, settings(method, tol));
             let wm: f64 = p.iter().zip(&s.weight).map(|(p, m)| p * m).sum::<f64>() / s.weight.iter().sum::<f64>();
@@ -1188,6 +1213,42 @@ mod tests {
             let (scaled, _) = residuals(&s, &p);
             assert!(st.relative_residual <= tol && scaled <= tol * (1.0 + 1e-6), "{method:?}: {st:?}, {scaled:e}");
         }
+    }
+
+    /// AMG-PCG against Cholesky and against Jacobi-PCG on lattices of growing
+    /// size (jittered, wall rows of another density, Dirichlet top): the same
+    /// solution to 10·tol, a multilevel hierarchy, and iterations that grow
+    /// much more slowly than Jacobi-PCG's.
+    #[test]
+    fn amg_pcg_agrees_with_cholesky_in_few_iterations() {
+        let tol = 1e-10;
+        let mut counts = Vec::new();
+        for n in [40, 80, 160] {
+            let s = lattice(n, n, false, 0.4, 11);
+            let (chol, _) = solve_with(&s, settings(CgMethod::Cholesky, tol));
+            let (_, st_pcg) = solve_with(&s, settings(CgMethod::Pcg, tol));
+            let sys = assemble(&s.problem()).unwrap();
+            let t0 = std::time::Instant::now();
+            let h = amg::Amg::new(&sys);
+            eprintln!("{n}²: hierarchy (unknowns, entries) {:?} in {:?}", h.sizes(), t0.elapsed());
+            let mut cg = ConjugateGradient::new(settings(CgMethod::AmgPcg, tol));
+            let mut p = vec![0.0; s.rhs.len()];
+            let st = cg.solve(&s.problem(), &mut p).unwrap();
+            let levels = cg.last_report().amg_levels;
+            let d = rel_diff(&p, &chol);
+            eprintln!("{n}²: amg {st:?} ({levels} levels), jacobi-pcg {} its, |amg − chol| {d:e}", st_pcg.iterations);
+            assert!(st.converged && d <= 10.0 * tol, "{n}²: {st:?}, {d:e}");
+            let (scaled, _) = residuals(&s, &p);
+            assert!(scaled <= tol * (1.0 + 1e-6), "{n}²: residual {scaled:e}");
+            assert!(levels >= 2, "{n}²: {levels} levels");
+            counts.push((st.iterations, st_pcg.iterations));
+        }
+        for (amg, jac) in &counts {
+            assert!(4 * amg <= *jac, "AMG-PCG {amg} against Jacobi-PCG {jac} iterations");
+        }
+        // From 40² to 160² Jacobi-PCG's count grows about 4× (∝ n); AMG's far less.
+        let (first, last) = (counts[0], counts[2]);
+        assert!(2 * last.0 <= 3 * first.0, "AMG-PCG iterations grew {} -> {}", first.0, last.0);
     }
 
     #[test]
@@ -1293,6 +1354,8 @@ mod tests {
             (CgMethod::Pcg, lattice(64, 64, true, 0.4, 8)),
             (CgMethod::FaerCg, lattice(64, 64, true, 0.4, 8)),
             (CgMethod::Cholesky, lattice(100, 100, true, 0.4, 8)),
+            (CgMethod::AmgPcg, lattice(100, 100, false, 0.4, 7)),
+            (CgMethod::AmgPcg, lattice(100, 100, true, 0.4, 8)),
         ] {
             let run = |threads: usize| {
                 let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
@@ -1360,8 +1423,8 @@ mod tests {
         assert_eq!(counts, [(1, 0), (1, 1), (2, 1)]);
     }
 
-    fn all_methods() -> [ConjugateGradient; 4] {
-        [CgMethod::Pcg, CgMethod::FaerCg, CgMethod::Cholesky, CgMethod::CholeskyPcg]
+    fn all_methods() -> [ConjugateGradient; 5] {
+        [CgMethod::Pcg, CgMethod::FaerCg, CgMethod::Cholesky, CgMethod::CholeskyPcg, CgMethod::AmgPcg]
             .map(|m| ConjugateGradient::new(settings(m, 1e-8)))
     }
 
