@@ -49,6 +49,13 @@ vtk = false
     )
 }
 
+/// Resets the peak resident memory of this process to its current size
+/// (Linux: `5` into /proc/self/clear_refs), so that each run's peak is its own
+/// and not that of an earlier, larger run in the same process. Elsewhere a no-op.
+fn reset_peak_rss() {
+    let _ = std::fs::write("/proc/self/clear_refs", "5");
+}
+
 /// Peak resident memory of this process (bytes), from /proc (Linux); 0 elsewhere.
 fn peak_rss() -> u64 {
     std::fs::read_to_string("/proc/self/status")
@@ -108,6 +115,7 @@ pub fn bench(opts: &BenchOptions, phases: &PhaseTable) -> anyhow::Result<()> {
         for &(solver, method) in &variants {
             for &threads in opts.threads {
                 let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build()?;
+                reset_peak_rss();
                 let mut case = crate::case::parse(src, file)?;
                 if let Some(m) = method {
                     case.pressure.cg.method = m;
