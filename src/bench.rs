@@ -13,8 +13,9 @@ use std::io::Write;
 use std::path::Path;
 use std::time::Instant;
 
-/// The Taylor–Green case of `cases/taylor_green.toml` at n × n particles.
-fn taylor_green(n: usize) -> String {
+/// The Taylor–Green case of `cases/taylor_green.toml` at n × n particles
+/// (the TOML text; also the case of the criterion benches).
+pub fn taylor_green(n: usize) -> String {
     let dx = 1.0 / n as f64;
     format!(
         r#"
