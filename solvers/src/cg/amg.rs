@@ -23,9 +23,11 @@
 //! Cholesky factorisation that skips vanishing pivots, so the singular
 //! (periodic) case gets a generalised inverse instead of a failure.
 //!
-//! The cycle is a V-cycle with [`SWEEPS`] damped-Jacobi sweeps (ω = 2/3)
-//! before and after the coarse correction: a symmetric positive-definite
-//! M⁻¹, as CG needs. Every sweep and product is a per-row gather in fixed
+//! The cycle is a V-cycle with one damped-Jacobi sweep (ω = 2/3) before and
+//! one after the coarse correction: a symmetric positive-definite M⁻¹, as CG
+//! needs. (Measured with the unfiltered prolongator on the test lattices of
+//! 40², 80², 160²: two sweeps each way took 14/16/19 PCG iterations, one
+//! 19/22/25, and one sweep costs about half as much per cycle.) Every sweep and product is a per-row gather in fixed
 //! blocks and the set-up is sequential, so the result does not depend on the
 //! thread count.
 
@@ -36,8 +38,6 @@ use rayon::prelude::*;
 const THETA: f64 = 0.25;
 /// Jacobi damping ω of the prolongator smoother and of the cycle's smoother.
 const OMEGA: f64 = 2.0 / 3.0;
-/// Pre- and post-smoothing sweeps.
-const SWEEPS: usize = 1;
 /// Coarsen until at most this many unknowns remain (then a dense solve).
 const COARSEST: usize = 300;
 /// Stop coarsening when a level keeps more than this fraction of its unknowns.
@@ -184,8 +184,8 @@ fn aggregate(a: &Csr, strong: &[bool]) -> (Vec<u32>, usize) {
     }
     // Pass 2: the rest join a neighbouring aggregate of pass 1 (the strongest link).
     let first = agg.clone();
-    for i in 0..n {
-        if agg[i] != FREE {
+    for (i, ag) in agg.iter_mut().enumerate() {
+        if *ag != FREE {
             continue;
         }
         let (lo, hi) = (a.ptr[i], a.ptr[i + 1]);
@@ -196,7 +196,7 @@ fn aggregate(a: &Csr, strong: &[bool]) -> (Vec<u32>, usize) {
                 best = (-a.val[k], g);
             }
         }
-        agg[i] = best.1;
+        *ag = best.1;
     }
     // Pass 3: what is left groups with its free strong neighbours.
     for i in 0..n {
@@ -281,7 +281,7 @@ impl DenseCholesky {
             for m in 0..k {
                 d -= l[k * n + m] * l[k * n + m];
             }
-            if !(d > 1e-10 * diag0[k].abs()) {
+            if d.is_nan() || d <= 1e-10 * diag0[k].abs() {
                 skip[k] = true;
                 for i in k..n {
                     l[i * n + k] = 0.0;
@@ -411,9 +411,6 @@ impl Amg {
                     }
                 },
             );
-            for _ in 1..SWEEPS {
-                sweep(l);
-            }
             // Residual, restricted: b_c = Pᵀ (b − S x).
             l.a.spmv(&l.x, &mut l.t);
             l.t.par_chunks_mut(BLOCK).zip(l.b.par_chunks(BLOCK)).for_each(|(t, b)| {
@@ -441,9 +438,7 @@ impl Amg {
                 *xi += ti;
             }
         });
-        for _ in 0..SWEEPS {
-            sweep(l);
-        }
+        sweep(l);
     }
 }
 
