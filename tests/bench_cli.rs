@@ -1,0 +1,75 @@
+//! `sphfsi bench` as a user runs it, and the amg-pcg pressure step inside
+//! whole steps against the direct solve.
+
+use sphfsi::case::model::{CgMethodSpec, SolverKind};
+use sphfsi::sim::Simulation;
+use std::process::Command;
+
+const BIN: &str = env!("CARGO_BIN_EXE_sphfsi");
+
+/// One row per (solver, cg method), named `cg:METHOD`, with a rate, the
+/// iterations per step and the memory per particle; amg-pcg takes fewer
+/// iterations than Jacobi-PCG on the same steps.
+#[test]
+fn bench_runs_each_cg_method_and_writes_its_row() {
+    let dir = std::env::temp_dir().join(format!("sphfsi_bench_cli_{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let csv = dir.join("bench.csv");
+    let out = Command::new(BIN)
+        .args(["bench", "--sizes", "32", "--pressure", "wcsph,cg", "--cg-method", "pcg,amg-pcg"])
+        .args(["--threads", "1", "--steps", "3", "--csv"])
+        .arg(&csv)
+        .output()
+        .unwrap();
+    assert!(out.status.success(), "bench failed: {}", String::from_utf8_lossy(&out.stderr));
+    let text = std::fs::read_to_string(&csv).unwrap();
+    let rows: Vec<Vec<&str>> = text.lines().skip(1).map(|l| l.split(',').collect()).collect();
+    let names: Vec<&str> = rows.iter().map(|r| r[2]).collect();
+    assert_eq!(names, ["wcsph", "cg:pcg", "cg:amg-pcg"], "{text}");
+    for r in &rows {
+        assert_eq!(r[1], "1024");
+        let rate: f64 = r[5].parse().unwrap();
+        let mem: f64 = r[7].parse().unwrap();
+        assert!(rate > 0.0 && mem > 0.0, "{r:?}");
+    }
+    let iters = |r: &Vec<&str>| r[6].parse::<f64>().unwrap();
+    assert!(iters(&rows[2]) > 0.0 && 2.0 * iters(&rows[2]) < iters(&rows[1]), "{text}");
+
+    // A method that does not exist is refused by name, before anything runs.
+    let bad = Command::new(BIN).args(["bench", "--sizes", "8", "--cg-method", "multigrid"]).output().unwrap();
+    assert!(!bad.status.success());
+    let err = String::from_utf8_lossy(&bad.stderr);
+    assert!(err.contains("multigrid") && err.contains("amg-pcg"), "{err}");
+    std::fs::remove_dir_all(&dir).ok();
+}
+
+/// Taylor–Green 24² over 10 steps with the PPE solved by amg-pcg and by
+/// Cholesky (tolerance 1e-10): the same velocities to 1e-8 of the peak.
+#[test]
+fn amg_pcg_steps_follow_the_direct_solve() {
+    let run = |method: CgMethodSpec| {
+        let src = sphfsi::bench::taylor_green(24);
+        let mut case = sphfsi::case::parse(&src, "tg24.toml").unwrap();
+        case.pressure.cg.method = method;
+        case.pressure.cg.tolerance = 1e-10;
+        let mut sim = Simulation::new(case, "tg24.toml", &src).unwrap();
+        sim.set_solver(SolverKind::Cg).unwrap();
+        for _ in 0..10 {
+            let dt = sim.next_dt();
+            sim.step_once(dt).unwrap();
+        }
+        let p = &sim.particles;
+        let mut by_id: Vec<(u32, f64, f64)> = (0..p.len()).map(|i| (p.id[i], p.u[i], p.v[i])).collect();
+        by_id.sort_by_key(|e| e.0);
+        (by_id, sim.pressure_iterations)
+    };
+    let (amg, it_amg) = run(CgMethodSpec::AmgPcg);
+    let (chol, _) = run(CgMethodSpec::Cholesky);
+    let peak = chol.iter().fold(0.0f64, |m, e| m.max(e.1.abs()).max(e.2.abs()));
+    let worst = amg.iter().zip(&chol).fold(0.0f64, |m, (a, c)| {
+        assert_eq!(a.0, c.0);
+        m.max((a.1 - c.1).abs()).max((a.2 - c.2).abs())
+    });
+    eprintln!("amg-pcg: {it_amg} iterations in 10 steps; max |u − u_cholesky| = {worst:e} of peak {peak:e}");
+    assert!(it_amg > 0 && worst <= 1e-8 * peak, "{worst:e} against {peak:e}");
+}
