@@ -159,8 +159,12 @@ fn fluid_solid_momentum_exchange_is_exact() {
 #[test]
 fn seed_channel_with_flexible_walls_first_steps() {
     let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("cases/pulsatile_channel.toml");
-    // Single-rate: every particle at the wall's elastic step.
-    let src = std::fs::read_to_string(&path).unwrap().replace("multirate = true", "multirate = false");
+    // Single-rate: every particle at the wall's elastic step, at the Courant
+    // number 0.25 this test was written for (the case steps its wall at 0.5).
+    let src = std::fs::read_to_string(&path)
+        .unwrap()
+        .replace("multirate = true", "multirate = false")
+        .replace("elastic = 0.5 ", "elastic = 0.25 ");
     let mut sim = load(&src, "pulsatile_channel");
     let start: Vec<(f64, f64)> = {
         let p = &sim.particles;
@@ -321,9 +325,10 @@ fn top_midspan(sim: &Simulation) -> f64 {
     p.y[i] - p.y0[i]
 }
 
-/// The seed's case as shipped (multi-rate, fluid steps of at most 30 wall
-/// sub-steps) through its first 0.01 s: 273 steps of 30 sub-steps each
-/// (measured w = 2.000e-7 m; 2.17e-7 m at the earlier cap of 100),
+/// The seed's case as shipped (multi-rate, fluid steps of at most 15 wall
+/// sub-steps of 0.5 h/c) through its first 0.01 s: 273 steps of 15 sub-steps
+/// each (measured w = 2.009e-7 m; 2.000e-7 m at 30 sub-steps of 0.25 h/c, the
+/// setting until session 12; 2.17e-7 m at the earlier cap of 100),
 /// no fluid inside a wall, the outer faces at P = 0, and the mid-span
 /// displacement within 10 % of the single-rate run's 2.078e-7 m at that time
 /// (recorded from `sphfsi run` of the case with `multirate = false`, 8166
@@ -346,7 +351,7 @@ fn seed_channel_multirate_first_hundredth_second() {
     }
     let w = top_midspan(&sim);
     eprintln!("seed channel, multi-rate: {n} sub-steps per step, {steps} steps to 0.01 s; mid-span w = {w:.4e} m");
-    assert_eq!(n, 30);
+    assert_eq!(n, 15);
     assert!((w / 2.078e-7 - 1.0).abs() < 0.1, "w = {w:e} m");
 }
 
@@ -361,7 +366,11 @@ fn seed_channel_multirate_against_single_rate() {
     let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("cases/pulsatile_channel.toml");
     let src = std::fs::read_to_string(&path).unwrap();
     let mut multi = load(&src, "multi");
-    let mut single = load(&src.replace("multirate = true", "multirate = false"), "single");
+    // The reference steps at the Courant number 0.25 (the case's wall steps at 0.5).
+    let mut single = load(
+        &src.replace("multirate = true", "multirate = false").replace("elastic = 0.5 ", "elastic = 0.25 "),
+        "single",
+    );
     let (mut worst, mut peak) = (0.0f64, 0.0f64);
     for k in 1..=10 {
         let t = 0.005 * k as f64;
