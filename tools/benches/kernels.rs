@@ -1,6 +1,6 @@
 //! Criterion benches of the step's kernels, one at a time, on the Taylor–Green
-//! case of `sphfsi bench` (`cargo bench --bench kernels`; a filter such as
-//! `cargo bench --bench kernels -- neighbours` runs one group). Whole steps per
+//! case of `sphfsi bench` (`cargo bench -p sphfsi-benches`; a filter such as
+//! `cargo bench -p sphfsi-benches -- neighbours` runs one group). Whole steps per
 //! pressure solver are in `sphfsi bench`, which also reports iterations, the
 //! time per phase and memory; these isolate the loops beneath them:
 //! - `kernel`: the quintic W and ∇W factor (seed eq. 16) at 10⁴ radii;
