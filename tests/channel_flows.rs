@@ -75,27 +75,35 @@ fn channel_convergence_20_40_80() {
     }
 }
 
-/// Both channels at 40 across with the pressure settings `extra`, within 1 %.
-fn both_channels_within_one_percent(label: &str, extra: &str) {
+/// Both channels with the pressure settings `extra` at 20 across (8× cheaper
+/// than 40: half the particles, a quarter of the viscous step count): within
+/// 1 % of the series at every τ, and within 1e-4 V0 of the Jacobi run at the
+/// same resolution (the channels carry almost no pressure, so a solver that
+/// disturbs the viscous flow shows here). Measured: Poiseuille 0.28–0.93 %,
+/// Couette 3e-6–0.43 % for all three solvers; they differ from Jacobi by
+/// ≤ 1.1e-6 V0.
+fn both_channels_as_jacobi(label: &str, extra: &str) {
     for couette_flow in [false, true] {
-        let e = channel_errors(40, couette_flow, &TAUS, extra);
-        for (tau, e) in TAUS.iter().zip(&e) {
-            assert!(*e <= 0.01, "{label}, couette={couette_flow}, 40 across, tau = {tau}: Linf/V0 = {e} > 1 %");
+        let e = channel_errors(20, couette_flow, &TAUS, extra);
+        let reference = channel_errors(20, couette_flow, &TAUS, SOLVER);
+        for ((tau, e), r) in TAUS.iter().zip(&e).zip(&reference) {
+            assert!(*e <= 0.01, "{label}, couette={couette_flow}, 20 across, tau = {tau}: Linf/V0 = {e} > 1 %");
+            assert!(
+                (e - r).abs() <= 1e-4,
+                "{label}, couette={couette_flow}, 20 across, tau = {tau}: Linf/V0 = {e}, Jacobi {r}"
+            );
         }
     }
 }
 
 /// The weakly compressible step (c0 = 10 V0, linear EOS, δ = 0.1) on the same channels.
 #[test]
-fn wcsph_channels_40_across() {
-    both_channels_within_one_percent(
-        "wcsph",
-        "[pressure]\nsolver = \"wcsph\"\n[pressure.wcsph]\nsound_speed = 1.25e-4\n",
-    );
+fn wcsph_channels_as_jacobi() {
+    both_channels_as_jacobi("wcsph", "[pressure]\nsolver = \"wcsph\"\n[pressure.wcsph]\nsound_speed = 1.25e-4\n");
 }
 
 /// The assembled CG step on the same channels.
 #[test]
-fn cg_channels_40_across() {
-    both_channels_within_one_percent("cg", "[pressure]\nsolver = \"cg\"\n[pressure.cg]\ntolerance = 1e-8\n");
+fn cg_channels_as_jacobi() {
+    both_channels_as_jacobi("cg", "[pressure]\nsolver = \"cg\"\n[pressure.cg]\ntolerance = 1e-8\n");
 }
