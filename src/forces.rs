@@ -99,11 +99,12 @@ fn particle_force(
         if !p.is_fluid(a) || !interacts(p, a, b) {
             continue;
         }
-        // In b's row pairs.dx = x_b − x_a, so ∇_a W_ab = −f (dx, dy).
+        // In b's row (dx, dy) = x_b − x_a, so ∇_a W_ab = −f (dx, dy).
+        let (dx, dy) = c.pairs.sep(b, a);
         let pa = p.p[a] / (p.rho[a] * p.rho[a]);
         let s = -p.mass[a] * p.mass[b] * (pa + pb) * c.pairs.f[k];
-        fx += s * c.pairs.dx[k];
-        fy += s * c.pairs.dy[k];
+        fx += s * dx;
+        fy += s * dy;
     }
     let visc = if p.is_solid(b) {
         match normals {
@@ -130,8 +131,9 @@ fn wall_viscous(c: &Ctx, beta_max: f64, b: usize, row: std::ops::Range<usize>) -
             continue;
         }
         // The fluid's offset from the wall particle: x_a − x_b = −(dx, dy) of b's row.
-        let beta = walls::ghost_beta(p, b, -c.pairs.dx[k], -c.pairs.dy[k], beta_max);
-        let r2 = c.pairs.r2(k);
+        let (dx, dy) = c.pairs.sep(b, a);
+        let beta = walls::ghost_beta(p, b, -dx, -dy, beta_max);
+        let r2 = dx * dx + dy * dy;
         let xdotgrad = c.pairs.f[k] * r2;
         let s = p.mass[b] * 2.0 * p.mu[a] * xdotgrad / (p.rho0[a] * p.rho0[b] * (r2 + eta2(c.pairs.h_ab(a, b))));
         fx -= p.mass[a] * s * beta * (p.u[a] - p.u[b]);

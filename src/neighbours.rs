@@ -39,11 +39,16 @@ const SIDE_MARGIN: f64 = 1.0 + 1e-6;
 const AXIS_CAP: u32 = 1 << 21;
 /// Rows per gather task (fixed, so that the work split never depends on the thread count).
 const CHUNK_ROWS: usize = 512;
+
+/// Chunks gathered in parallel before their rows are appended to the list:
+/// the chunk buffers hold this many chunks' rows, not a second copy of the
+/// whole list (at 10⁶ particles that copy was 112 bytes per particle).
+const WAVE_CHUNKS: usize = 16;
 /// Bits per pass of the Morton radix sort.
 const RADIX_BITS: u32 = 11;
 
 /// Axis-aligned domain description for neighbour search.
-#[derive(Clone, Copy, Debug, PartialEq)]
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct Domain {
     /// For each axis (0 = x, 1 = y): Some((lo, hi)) when the axis is periodic with period hi - lo.
     pub periodic: [Option<(f64, f64)>; 2],
@@ -436,7 +441,7 @@ pub struct NeighbourSearch {
     keys: Vec<u64>,
     keys_tmp: Vec<u64>,
     perm_tmp: Vec<u32>,
-    /// Neighbour rows of each chunk of `CHUNK_ROWS` particles, before the copy into the CSR list.
+    /// Neighbour rows of the chunks of `CHUNK_ROWS` particles of one wave, before the copy into the CSR list.
     chunks: Vec<Vec<u32>>,
 }
 
@@ -569,13 +574,22 @@ impl NeighbourSearch {
             sorted: &self.sorted,
         };
         // One gather per particle, into per-chunk buffers (fixed chunks of rows,
-        // so the result does not depend on the scheduling), then one copy.
-        self.chunks.resize_with(n.div_ceil(CHUNK_ROWS), Vec::new);
-        out.offsets[1..]
-            .par_chunks_mut(CHUNK_ROWS)
-            .zip(self.chunks.par_iter_mut())
-            .enumerate()
-            .for_each(|(c, (counts, buf))| g.gather_rows(c * CHUNK_ROWS, counts, buf));
+        // so the result does not depend on the scheduling), a wave of chunks at
+        // a time, each wave then copied in chunk order.
+        self.chunks.resize_with(WAVE_CHUNKS.min(n.div_ceil(CHUNK_ROWS)), Vec::new);
+        let chunks = &mut self.chunks;
+        for (w, counts) in out.offsets[1..].chunks_mut(WAVE_CHUNKS * CHUNK_ROWS).enumerate() {
+            let first = w * WAVE_CHUNKS * CHUNK_ROWS;
+            counts
+                .par_chunks_mut(CHUNK_ROWS)
+                .zip(chunks.par_iter_mut())
+                .enumerate()
+                .for_each(|(c, (counts, buf))| g.gather_rows(first + c * CHUNK_ROWS, counts, buf));
+            let wave = counts.len().div_ceil(CHUNK_ROWS);
+            for c in &chunks[..wave] {
+                out.indices.extend_from_slice(c);
+            }
+        }
         let mut total = 0u64;
         for o in &mut out.offsets[1..] {
             total += u64::from(*o);
@@ -583,10 +597,6 @@ impl NeighbourSearch {
         }
         if total > u64::from(u32::MAX) {
             return Err(NeighbourError::TooManyPairs { pairs: total });
-        }
-        out.indices.reserve(total as usize);
-        for c in &self.chunks {
-            out.indices.extend_from_slice(c);
         }
         Ok(())
     }

@@ -1,85 +1,157 @@
 //! Pair geometry computed once per step and reused by every pass of the step:
-//! for each CSR entry (a, b) the minimum-image separation x_ab = x_a − x_b,
-//! the kernel value W_ab and the kernel gradient factor
-//! F_ab = W'(r_ab, h_ab)/r_ab, so that ∇_a W_ab = F_ab x_ab (seed eq. 16),
-//! with h_ab = (h_a + h_b)/2. r_ab² and h_ab are recomputed where used
-//! ([`Pairs::r2`], [`Pairs::h_ab`]), bit for bit the values the kernel took:
-//! four arrays per entry instead of six (a third less to store and stream;
-//! 28–40 entries per particle).
+//! for each CSR entry (a, b) the kernel value W_ab and the kernel gradient
+//! factor F_ab = W'(r_ab, h_ab)/r_ab, so that ∇_a W_ab = F_ab x_ab (seed
+//! eq. 16), with h_ab = (h_a + h_b)/2 and x_ab = x_a − x_b the minimum-image
+//! separation. Only F and W are stored per entry (16 bytes; 28–40 entries per
+//! particle). x_ab, r_ab² and h_ab are recomputed where used from the
+//! positions and smoothing lengths the entries were computed with, which the
+//! cache keeps per particle ([`Pairs::sep`], [`Pairs::r2`], [`Pairs::h_ab`]):
+//! bit for bit the values the kernel took, whatever has moved since.
 
 use crate::kernel;
 use crate::neighbours::{Domain, NeighbourList};
 use rayon::prelude::*;
 
-/// The entries of one row: (particle, dx, dy, F, W).
-type PairRow<'a> = (usize, &'a mut [f64], &'a mut [f64], &'a mut [f64], &'a mut [f64]);
+/// Rows below which [`Pairs::compute`] stops splitting its work.
+const CHUNK_ROWS: usize = 256;
 
 #[derive(Clone, Debug, Default)]
 pub struct Pairs {
-    pub dx: Vec<f64>,
-    pub dy: Vec<f64>,
     /// F_ab = W'(r, h_ab)/r (1/m⁴), ≤ 0.
     pub f: Vec<f64>,
     /// W_ab = W(r_ab, h_ab) (1/m²).
     pub w: Vec<f64>,
-    /// h per particle, as the entries were computed with.
+    /// Position and h of each row's particle, as the entries were computed with.
+    pub x: Vec<f64>,
+    pub y: Vec<f64>,
     pub h: Vec<f64>,
+    /// The domain of the minimum image.
+    pub domain: Domain,
+    /// (L, L/2) per axis: the period and its half on a periodic axis, (0, ∞) on an open one.
+    period: [(f64, f64); 2],
 }
 
 impl Pairs {
-    /// Fills the cache for every entry of `nl` (rows computed in parallel,
-    /// each writing only its own entries).
+    /// Fills the cache for every entry of `nl`: rows in parallel, split in
+    /// halves down to `CHUNK_ROWS` (each entry depends on its pair only, so
+    /// the split changes nothing), with no allocation once the arrays have
+    /// grown to the list's size.
     pub fn compute(&mut self, nl: &NeighbourList, x: &[f64], y: &[f64], h: &[f64], domain: &Domain) {
         let m = nl.indices.len();
-        for v in [&mut self.dx, &mut self.dy, &mut self.f, &mut self.w] {
-            v.resize(m, 0.0);
-        }
+        self.f.resize(m, 0.0);
+        self.w.resize(m, 0.0);
         let n = nl.len();
-        self.h.clear();
-        self.h.extend_from_slice(&h[..n]);
-        // Split the entry arrays into one mutable slice per row.
-        let mut rows: Vec<PairRow> = Vec::with_capacity(n);
-        let (mut dx, mut dy, mut f, mut ww) = (&mut self.dx[..], &mut self.dy[..], &mut self.f[..], &mut self.w[..]);
-        for a in 0..n {
-            let len = (nl.offsets[a + 1] - nl.offsets[a]) as usize;
-            let (d0, d1) = dx.split_at_mut(len);
-            let (e0, e1) = dy.split_at_mut(len);
-            let (f0, f1) = f.split_at_mut(len);
-            let (w0, w1) = ww.split_at_mut(len);
-            rows.push((a, d0, e0, f0, w0));
-            (dx, dy, f, ww) = (d1, e1, f1, w1);
+        for (mine, given) in [(&mut self.x, x), (&mut self.y, y), (&mut self.h, h)] {
+            mine.clear();
+            mine.extend_from_slice(&given[..n]);
         }
-        rows.par_iter_mut().with_min_len(256).for_each(|(a, dx, dy, f, ww)| {
-            let a = *a;
-            let mut scales = kernel::Scales::new(h[a]);
-            for (k, &b) in nl.neighbours(a).iter().enumerate() {
-                let b = b as usize;
-                let sx = domain.min_image(0, x[a] - x[b]);
-                let sy = domain.min_image(1, y[a] - y[b]);
-                let rr = sx * sx + sy * sy;
-                let hab = 0.5 * (h[a] + h[b]);
-                dx[k] = sx;
-                dy[k] = sy;
-                if hab.to_bits() != scales.h.to_bits() {
-                    scales = kernel::Scales::new(hab);
-                }
-                (ww[k], f[k]) = scales.w_and_grad_factor(rr.sqrt());
-            }
+        self.set_domain(*domain);
+        let geo = Geometry { nl, x: &self.x, y: &self.y, h: &self.h, domain };
+        geo.fill(0..n, &mut self.f, &mut self.w);
+    }
+
+    /// Sets the domain of the minimum image (and its per-axis constants).
+    pub fn set_domain(&mut self, domain: Domain) {
+        self.domain = domain;
+        self.period = domain.periodic.map(|p| match p {
+            Some((lo, hi)) => (hi - lo, 0.5 * (hi - lo)),
+            None => (0.0, f64::INFINITY),
         });
     }
-}
 
-impl Pairs {
-    /// r_ab² of entry `k` (the value its kernel was evaluated at).
-    #[inline]
-    pub fn r2(&self, k: usize) -> f64 {
-        self.dx[k] * self.dx[k] + self.dy[k] * self.dy[k]
+    /// x_ab = min-image(x_a − x_b) of the pair (a, b), as the entry was computed with.
+    #[inline(always)]
+    pub fn sep(&self, a: usize, b: usize) -> (f64, f64) {
+        self.sep_from(self.pos(a), b)
+    }
+
+    /// The position of `a` as the entries were computed with: hoisted out of
+    /// a row's loop, it is the `xa` of [`Pairs::sep_from`].
+    #[inline(always)]
+    pub fn pos(&self, a: usize) -> (f64, f64) {
+        (self.x[a], self.y[a])
+    }
+
+    /// x_ab of the pair (a, b) given a's cached position `xa` (`Pairs::pos`): `sep(a, b)`.
+    #[inline(always)]
+    pub fn sep_from(&self, xa: (f64, f64), b: usize) -> (f64, f64) {
+        (self.image(0, xa.0 - self.x[b]), self.image(1, xa.1 - self.y[b]))
+    }
+
+    /// `Domain::min_image` with the period's constants taken from the cache:
+    /// the same value bit for bit (the same comparisons and the same one
+    /// subtraction or addition), with the branch on the axis kind gone (an
+    /// open axis has L/2 = ∞, so neither comparison holds).
+    #[inline(always)]
+    fn image(&self, axis: usize, d: f64) -> f64 {
+        let (l, half) = self.period[axis];
+        if d >= half {
+            if d < 1.5 * l { d - l } else { self.far_image(axis, d) }
+        } else if d < -half {
+            if d > -1.5 * l { d + l } else { self.far_image(axis, d) }
+        } else {
+            d
+        }
+    }
+
+    /// More than 1.5 periods apart (not reached for positions inside the box).
+    #[cold]
+    #[inline(never)]
+    fn far_image(&self, axis: usize, d: f64) -> f64 {
+        self.domain.min_image(axis, d)
+    }
+
+    /// r_ab² of the pair (a, b) (the value its kernel was evaluated at).
+    #[inline(always)]
+    pub fn r2(&self, a: usize, b: usize) -> f64 {
+        let (dx, dy) = self.sep(a, b);
+        dx * dx + dy * dy
     }
 
     /// h_ab = (h_a + h_b)/2 of the pair (a, b) (either order: the sum commutes exactly).
     #[inline]
     pub fn h_ab(&self, a: usize, b: usize) -> f64 {
         0.5 * (self.h[a] + self.h[b])
+    }
+}
+
+/// What one fill of the cache reads.
+struct Geometry<'a> {
+    nl: &'a NeighbourList,
+    x: &'a [f64],
+    y: &'a [f64],
+    h: &'a [f64],
+    domain: &'a Domain,
+}
+
+impl Geometry<'_> {
+    /// F and W of the entries of `rows`; `f`, `w` hold exactly those entries.
+    fn fill(&self, rows: std::ops::Range<usize>, f: &mut [f64], w: &mut [f64]) {
+        if rows.len() > CHUNK_ROWS {
+            let mid = rows.start + rows.len() / 2;
+            let cut = (self.nl.offsets[mid] - self.nl.offsets[rows.start]) as usize;
+            let (f0, f1) = f.split_at_mut(cut);
+            let (w0, w1) = w.split_at_mut(cut);
+            rayon::join(|| self.fill(rows.start..mid, f0, w0), || self.fill(mid..rows.end, f1, w1));
+            return;
+        }
+        let base = self.nl.offsets[rows.start] as usize;
+        let (x, y, h) = (self.x, self.y, self.h);
+        for a in rows {
+            let mut scales = kernel::Scales::new(h[a]);
+            let r = self.nl.offsets[a] as usize - base..self.nl.offsets[a + 1] as usize - base;
+            for ((&b, f), w) in self.nl.neighbours(a).iter().zip(&mut f[r.clone()]).zip(&mut w[r]) {
+                let b = b as usize;
+                let sx = self.domain.min_image(0, x[a] - x[b]);
+                let sy = self.domain.min_image(1, y[a] - y[b]);
+                let rr = sx * sx + sy * sy;
+                let hab = 0.5 * (h[a] + h[b]);
+                if hab.to_bits() != scales.h.to_bits() {
+                    scales = kernel::Scales::new(hab);
+                }
+                (*w, *f) = scales.w_and_grad_factor(rr.sqrt());
+            }
+        }
     }
 }
 

@@ -315,7 +315,7 @@ impl Stepper {
                     if quadratic {
                         total_lagrangian::deformation_gradient(&c0, &domain, |k| [qw[k][0], qw[k][1]], a, row)
                     } else {
-                        let g = |k| total_lagrangian::kernel_corrected_weight(&c0, &bmat[a], k);
+                        let g = |k| total_lagrangian::kernel_corrected_weight(&c0, &bmat[a], a, k);
                         total_lagrangian::deformation_gradient(&c0, &domain, g, a, row)
                     }
                 });
@@ -552,7 +552,8 @@ impl Stepper {
                     if p.kind[a] == Kind::Inlet as u32 {
                         let g = open.inlet_pressure_gradient(p, a, t, dt, &s.inlet_shape);
                         let row = nl.offsets[a] as usize..nl.offsets[a + 1] as usize;
-                        let src = row.map(|k| s.coeff[k] * g * self.pairs.dx[k]).sum::<f64>();
+                        let pairs = &self.pairs;
+                        let src = row.map(|k| s.coeff[k] * g * pairs.sep(a, nl.indices[k] as usize).0).sum::<f64>();
                         s.rhs[a] = if open.inlet_rows_extend() { src } else { s.rhs[a] + src };
                     }
                 }

@@ -50,7 +50,8 @@ impl ElasticTable {
                 let b = nl.indices[k] as usize;
                 let [gab0, gab1, gba0, gba1] = qw[k];
                 let vb = p.mass[b] / p.rho0[b];
-                self.dref.push([pairs.dx[k], pairs.dy[k]]);
+                let (dx, dy) = pairs.sep(a, b);
+                self.dref.push([dx, dy]);
                 self.g_ab.push([gab0, gab1]);
                 self.vg_ba.push([vb * gba0, vb * gba1]);
                 s[0] += gab0;

@@ -167,7 +167,7 @@ fn viscosity_factors(
     k: usize,
 ) -> [f64; 2] {
     let b = nl.indices[k] as usize;
-    let (r2, h) = (pairs.r2(k), pairs.h_ab(a, b));
+    let (r2, h) = (pairs.r2(a, b), pairs.h_ab(a, b));
     let s = h / (r2 + 0.01 * h * h);
     let cbar = 0.5 * (sound[a] + sound[b]);
     let rhobar = 0.5 * (p.rho[a] + p.rho[b]);
@@ -188,11 +188,13 @@ fn compact_list(
     out_nl.offsets.clear();
     out_nl.indices.clear();
     let o = out_pairs;
-    for v in [&mut o.dx, &mut o.dy, &mut o.f, &mut o.w] {
-        v.clear();
+    o.f.clear();
+    o.w.clear();
+    for (mine, all) in [(&mut o.x, &pairs.x), (&mut o.y, &pairs.y), (&mut o.h, &pairs.h)] {
+        mine.clear();
+        mine.extend(rows.iter().map(|&a| all[a]));
     }
-    o.h.clear();
-    o.h.extend(rows.iter().map(|&a| pairs.h[a]));
+    o.set_domain(pairs.domain);
     out_nl.offsets.push(0);
     for &a in rows {
         for k in nl.offsets[a] as usize..nl.offsets[a + 1] as usize {
@@ -201,8 +203,6 @@ fn compact_list(
                 continue;
             }
             out_nl.indices.push(local[b]);
-            o.dx.push(pairs.dx[k]);
-            o.dy.push(pairs.dy[k]);
             o.f.push(pairs.f[k]);
             o.w.push(pairs.w[k]);
             entry(k);
@@ -286,7 +286,8 @@ impl SubSteps {
         for a in 0..c.global.len() {
             for k in c.nl.offsets[a] as usize..c.nl.offsets[a + 1] as usize {
                 let [fa, fb] = viscosity_factors(&c.p, &c.nl, &c.pairs, &c.sound, num, a, k);
-                c.visc.push([c.pairs.dx[k], c.pairs.dy[k], fa, fb]);
+                let (dx, dy) = c.pairs.sep(a, c.nl.indices[k] as usize);
+                c.visc.push([dx, dy, fa, fb]);
             }
         }
     }
@@ -442,7 +443,7 @@ impl SubSteps {
                     if quadratic {
                         total_lagrangian::deformation_gradient(&c0, &domain, |k| [qw[k][0], qw[k][1]], a, row)
                     } else {
-                        let g = |k| total_lagrangian::kernel_corrected_weight(&c0, &bmat[a], k);
+                        let g = |k| total_lagrangian::kernel_corrected_weight(&c0, &bmat[a], a, k);
                         total_lagrangian::deformation_gradient(&c0, &domain, g, a, row)
                     }
                 });

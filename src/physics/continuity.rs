@@ -34,13 +34,15 @@ pub fn density_rate(
 ) -> f64 {
     let p = c.p;
     let mut s = 0.0;
+    let xa = c.pairs.pos(a);
     for k in row {
         let b = c.nl.indices[k] as usize;
         if !super::interacts(p, a, b) {
             continue;
         }
         let f = c.pairs.f[k];
-        let div = (u[a] - u[b]) * c.pairs.dx[k] * f + (v[a] - v[b]) * c.pairs.dy[k] * f;
+        let (dx, dy) = c.pairs.sep_from(xa, b);
+        let div = (u[a] - u[b]) * dx * f + (v[a] - v[b]) * dy * f;
         s += vol[b] * div;
     }
     rho[a] * s

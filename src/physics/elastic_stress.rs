@@ -44,8 +44,9 @@ pub fn correction_matrix_with(c: &Ctx, rho: &[f64], a: usize, row: std::ops::Ran
             continue;
         }
         let vol = p.mass[b] / rho[b];
-        let (wx, wy) = (c.pairs.f[k] * c.pairs.dx[k], c.pairs.f[k] * c.pairs.dy[k]);
-        let (rx, ry) = (-c.pairs.dx[k], -c.pairs.dy[k]);
+        let (dx, dy) = c.pairs.sep(a, b);
+        let (wx, wy) = (c.pairs.f[k] * dx, c.pairs.f[k] * dy);
+        let (rx, ry) = (-dx, -dy);
         mxx += vol * rx * wx;
         mxy += vol * rx * wy;
         myx += vol * ry * wx;
@@ -83,7 +84,8 @@ pub fn velocity_gradient(
             continue;
         }
         let vol = p.mass[b] / p.rho[b];
-        let (wx, wy) = corrected(l, c.pairs.f[k] * c.pairs.dx[k], c.pairs.f[k] * c.pairs.dy[k]);
+        let (dx, dy) = c.pairs.sep(a, b);
+        let (wx, wy) = corrected(l, c.pairs.f[k] * dx, c.pairs.f[k] * dy);
         let (du, dv) = (u[b] - u[a], v[b] - v[a]);
         dudx += vol * du * wx;
         dudy += vol * du * wy;

@@ -46,15 +46,16 @@ pub fn ghost_beta(n: [f64; 2], d_b: f64, sx: f64, sy: f64, beta_max: f64) -> f64
 }
 
 /// The viscous acceleration (eq. 17) on fluid particle `f` from solid
-/// particle `s`, for the pair entry `k` of f's row (pairs.dx = x_f − x_s):
+/// particle `s`, for the pair entry `k` of f's row (sign 1) or of s's row (sign −1):
 /// V_s 2μ_f (x_fs·∇W)/(ρ0_f (r² + η²)) β (u_f − u_s).
 #[inline]
 pub fn viscous_pair(c: &Ctx, normals: &[[f64; 2]], beta_max: f64, f: usize, s: usize, k: usize, sign: f64) -> [f64; 2] {
     let p = c.p;
     // Offset of the fluid particle from the solid one, whichever row this is.
-    let (sx, sy) = (sign * c.pairs.dx[k], sign * c.pairs.dy[k]);
+    let (dx, dy) = if sign > 0.0 { c.pairs.sep(f, s) } else { c.pairs.sep(s, f) };
+    let (sx, sy) = (sign * dx, sign * dy);
     let beta = ghost_beta(normals[s], p.wall_depth[s], sx, sy, beta_max);
-    let r2 = c.pairs.r2(k);
+    let r2 = dx * dx + dy * dy;
     let xdotgrad = c.pairs.f[k] * r2;
     let vs = p.mass[s] / p.rho[s];
     let coef = vs * 2.0 * p.mu[f] * xdotgrad / (p.rho0[f] * (r2 + eta2(c.pairs.h_ab(f, s))));
@@ -77,7 +78,7 @@ pub fn viscous_on_solid(
         if !p.is_fluid(b) {
             continue;
         }
-        // In a's row pairs.dx = x_a − x_b: the fluid's offset is its negative.
+        // In a's row the separation is x_a − x_b: the fluid's offset is its negative.
         let acc = viscous_pair(c, normals, beta_max, b, a, k, -1.0);
         let w = p.mass[b] / p.mass[a];
         ax -= w * acc[0];

@@ -30,7 +30,7 @@ pub fn coefficients(
             *o = 0.0;
             continue;
         }
-        let r2 = c.pairs.r2(k);
+        let r2 = c.pairs.r2(a, b);
         let s = rho_t[a] + rho_t[b];
         *o = -8.0 * mass[b] / (s * s) * c.pairs.f[k] * r2 / (r2 + eta2(c.pairs.h_ab(a, b)));
         if share != 1.0 {

@@ -43,12 +43,14 @@ pub fn pressure_velocity(
     let p = c.p;
     let pa = pr2[a];
     let (mut sx, mut sy) = (0.0, 0.0);
+    let xa = c.pairs.pos(a);
     for k in row {
         let b = c.nl.indices[k] as usize;
         if !super::interacts(p, a, b) {
             continue;
         }
-        let (wx, wy) = (c.pairs.f[k] * c.pairs.dx[k], c.pairs.f[k] * c.pairs.dy[k]);
+        let (dx, dy) = c.pairs.sep_from(xa, b);
+        let (wx, wy) = (c.pairs.f[k] * dx, c.pairs.f[k] * dy);
         let pb = pr2[b];
         let ((gax, gay), (gbx, gby)) = match lmat {
             Some(l) => (corrected(&l[a], wx, wy), corrected(&l[b], wx, wy)),
@@ -73,14 +75,16 @@ pub fn pressure_velocity_difference(
     let p = c.p;
     let pa = pressure[a];
     let (mut sx, mut sy) = (0.0, 0.0);
+    let xa = c.pairs.pos(a);
     for k in row {
         let b = c.nl.indices[k] as usize;
         if !super::interacts(p, a, b) {
             continue;
         }
         let f = mass[b] / rho_t[b] * (pressure[b] - pa) * c.pairs.f[k];
-        sx += f * c.pairs.dx[k];
-        sy += f * c.pairs.dy[k];
+        let (dx, dy) = c.pairs.sep_from(xa, b);
+        sx += f * dx;
+        sy += f * dy;
     }
     [-dt * sx / rho_t[a], -dt * sy / rho_t[a]]
 }

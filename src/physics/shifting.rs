@@ -79,14 +79,15 @@ pub fn shift(
     let w_dp = kernel::w((p.mass[a] / p.rho0[a]).sqrt(), h);
     let (mut gx, mut gy) = (0.0, 0.0);
     let (mut gux, mut guy, mut gvx, mut gvy) = (0.0, 0.0, 0.0, 0.0);
+    let xa = c.pairs.pos(a);
     for k in row {
         let b = c.nl.indices[k] as usize;
         if !sp.near_buffers && p.is_buffer(b) {
             return [0.0; 4];
         }
         let vol = vol[b];
-        let wx = c.pairs.f[k] * c.pairs.dx[k];
-        let wy = c.pairs.f[k] * c.pairs.dy[k];
+        let (dx, dy) = c.pairs.sep_from(xa, b);
+        let (wx, wy) = (c.pairs.f[k] * dx, c.pairs.f[k] * dy);
         let ratio = c.pairs.w[k] / w_dp;
         let clump = 1.0 + sp.clump_r * powi(ratio, sp.clump_n);
         gx += vol * clump * wx;

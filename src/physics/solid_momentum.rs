@@ -104,7 +104,7 @@ pub fn acceleration(
             continue;
         }
         let rb2 = 1.0 / (p.rho[b] * p.rho[b]);
-        let (dx, dy, f) = (c.pairs.dx[k], c.pairs.dy[k], c.pairs.f[k]);
+        let ((dx, dy), f) = (c.pairs.sep(a, b), c.pairs.f[k]);
         let (wx, wy) = (f * dx, f * dy);
         let (ga, gb) = (corrected(&lmat[a], wx, wy), corrected(&lmat[b], wx, wy));
         let m = p.mass[b];
@@ -135,7 +135,8 @@ pub fn acceleration(
 fn viscosity(c: &Ctx, num: &SolidNumerics, sound: &[f64], a: usize, k: usize) -> f64 {
     let p = c.p;
     let b = c.nl.indices[k] as usize;
-    let (dx, dy, r2, h) = (c.pairs.dx[k], c.pairs.dy[k], c.pairs.r2(k), c.pairs.h_ab(a, b));
+    let ((dx, dy), h) = (c.pairs.sep(a, b), c.pairs.h_ab(a, b));
+    let r2 = dx * dx + dy * dy;
     let vdotx = ((p.u[a] - p.u[b]) * dx + (p.v[a] - p.v[b]) * dy).min(0.0);
     let mu = h * vdotx / (r2 + 0.01 * h * h);
     let cbar = 0.5 * (sound[a] + sound[b]);
@@ -164,8 +165,9 @@ pub fn viscous_acceleration(
             continue;
         }
         let pi = viscosity(c, num, sound, a, k);
-        ax -= p.mass[b] * pi * c.pairs.f[k] * c.pairs.dx[k];
-        ay -= p.mass[b] * pi * c.pairs.f[k] * c.pairs.dy[k];
+        let (dx, dy) = c.pairs.sep(a, b);
+        ax -= p.mass[b] * pi * c.pairs.f[k] * dx;
+        ay -= p.mass[b] * pi * c.pairs.f[k] * dy;
     }
     [ax - num.damping * p.u[a], ay - num.damping * p.v[a]]
 }

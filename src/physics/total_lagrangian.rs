@@ -59,8 +59,8 @@ pub fn deformation_gradient(
         if periodic {
             (ex, ey) = min_image_pair(domain, ex, ey);
         }
-        let ddx = ex + c0.pairs.dx[k];
-        let ddy = ey + c0.pairs.dy[k];
+        let (rx, ry) = c0.pairs.sep(a, b);
+        let (ddx, ddy) = (ex + rx, ey + ry);
         f[0] += ddx * w[0];
         f[1] += ddx * w[1];
         f[2] += ddy * w[0];
@@ -80,10 +80,11 @@ fn min_image_pair(domain: &Domain, ex: f64, ey: f64) -> (f64, f64) {
 
 /// The kernel-corrected gradient weight V_b B_a ∇_a W_ab of the pair entry `k` = (a, b).
 #[inline]
-pub fn kernel_corrected_weight(c0: &Ctx, bmat: &[f64; 4], k: usize) -> [f64; 2] {
+pub fn kernel_corrected_weight(c0: &Ctx, bmat: &[f64; 4], a: usize, k: usize) -> [f64; 2] {
     let b = c0.nl.indices[k] as usize;
     let vol = c0.p.mass[b] / c0.p.rho0[b];
-    let (gx, gy) = corrected(bmat, c0.pairs.f[k] * c0.pairs.dx[k], c0.pairs.f[k] * c0.pairs.dy[k]);
+    let (dx, dy) = c0.pairs.sep(a, b);
+    let (gx, gy) = corrected(bmat, c0.pairs.f[k] * dx, c0.pairs.f[k] * dy);
     [vol * gx, vol * gy]
 }
 
@@ -122,7 +123,8 @@ pub fn acceleration(c0: &Ctx, pk1: &[[f64; 4]], bmat: &[[f64; 4]], a: usize, row
         if !same_body(c0, a, b) {
             continue;
         }
-        let (wx, wy) = (c0.pairs.f[k] * c0.pairs.dx[k], c0.pairs.f[k] * c0.pairs.dy[k]);
+        let (dx, dy) = c0.pairs.sep(a, b);
+        let (wx, wy) = (c0.pairs.f[k] * dx, c0.pairs.f[k] * dy);
         let (ga, gb) = (corrected(&bmat[a], wx, wy), corrected(&bmat[b], wx, wy));
         let pb = &pk1[b];
         let w = p.mass[b] / (p.rho0[a] * p.rho0[b]);
@@ -178,7 +180,8 @@ pub fn quadratic_rows(c0: &Ctx, a: usize, row: std::ops::Range<usize>) -> [f64; 
         }
         let h = c0.pairs.h_ab(a, b);
         let w = p.mass[b] / p.rho0[b] * c0.pairs.w[k];
-        let q = basis(-c0.pairs.dx[k], -c0.pairs.dy[k], h);
+        let (dx, dy) = c0.pairs.sep(a, b);
+        let q = basis(-dx, -dy, h);
         for i in 0..5 {
             for j in 0..5 {
                 m[i][j] += w * q[i] * q[j];
@@ -264,7 +267,7 @@ fn pair_weights(c0: &Ctx, rows: &[[f64; 10]], a: usize, b: usize, k: usize) -> (
     let p = c0.p;
     let h = c0.pairs.h_ab(a, b);
     let w = c0.pairs.w[k] / h;
-    let (dx, dy) = (c0.pairs.dx[k], c0.pairs.dy[k]);
+    let (dx, dy) = c0.pairs.sep(a, b);
     let qab = basis(-dx, -dy, h);
     let qba = basis(dx, dy, h);
     let apply = |r: &[f64; 10], q: &[f64; 5], vol: f64| {

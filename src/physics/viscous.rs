@@ -25,6 +25,7 @@ pub fn acceleration(
         return [0.0, 0.0];
     }
     let (mut ax, mut ay) = (0.0, 0.0);
+    let xa = c.pairs.pos(a);
     for k in row {
         let b = c.nl.indices[k] as usize;
         if p.is_solid(b) {
@@ -35,15 +36,16 @@ pub fn acceleration(
             }
             continue;
         }
+        let (dx, dy) = c.pairs.sep_from(xa, b);
         let (ux, uy, mu_b) = if p.is_liquid(b) {
             (p.u[a] - p.u[b], p.v[a] - p.v[b], p.mu[b])
         } else {
             debug_assert_eq!(p.kind_of(b), Kind::Wall);
-            let beta = walls::ghost_beta(p, b, c.pairs.dx[k], c.pairs.dy[k], beta_max);
+            let beta = walls::ghost_beta(p, b, dx, dy, beta_max);
             // The ghost particle takes the fluid's viscosity (seed section V).
             (beta * (p.u[a] - p.u[b]), beta * (p.v[a] - p.v[b]), p.mu[a])
         };
-        let r2 = c.pairs.r2(k);
+        let r2 = dx * dx + dy * dy;
         let xdotgrad = c.pairs.f[k] * r2; // x_ab·∇_a W_ab ≤ 0
         let s = p.mass[b] * (p.mu[a] + mu_b) * xdotgrad / (p.rho0[a] * p.rho0[b] * (r2 + eta2(c.pairs.h_ab(a, b))));
         ax += s * ux;
