@@ -166,3 +166,69 @@ where
         *o = f(a, r);
     });
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::neighbours::brute_force;
+
+    /// Positions from a fixed-seed LCG in [lo, lo + span) (no external RNG).
+    fn scatter(n: usize, lo: f64, span: f64, seed: u64) -> Vec<f64> {
+        let mut s = seed;
+        (0..n)
+            .map(|_| {
+                s = s.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+                lo + span * ((s >> 11) as f64 / (1u64 << 53) as f64)
+            })
+            .collect()
+    }
+
+    /// `sep` gives bit for bit `Domain::min_image` of the difference, on
+    /// periodic and open axes, for pairs across the seam, and for separations
+    /// of more than 1.5 periods (positions outside the box, as a reference
+    /// configuration may have); the cached kernel values are those of the
+    /// separation `sep` returns.
+    #[test]
+    fn sep_is_the_minimum_image_bit_for_bit() {
+        let n = 400;
+        let (x, y) = (scatter(n, 0.0, 1.0, 1), scatter(n, -0.3, 0.6, 2));
+        let h = vec![0.03; n];
+        for domain in [
+            Domain { periodic: [Some((0.0, 1.0)), None] },
+            Domain { periodic: [None, None] },
+            Domain { periodic: [Some((0.0, 1.0)), Some((-0.3, 0.3))] },
+        ] {
+            let nl = brute_force(&x, &y, &h, kernel::SUPPORT, &domain);
+            let mut pairs = Pairs::default();
+            pairs.compute(&nl, &x, &y, &h, &domain);
+            let mut seam = 0;
+            for a in 0..n {
+                for (k, &b) in (nl.offsets[a] as usize..).zip(nl.neighbours(a)) {
+                    let b = b as usize;
+                    let want = (domain.min_image(0, x[a] - x[b]), domain.min_image(1, y[a] - y[b]));
+                    let got = pairs.sep(a, b);
+                    assert_eq!((got.0.to_bits(), got.1.to_bits()), (want.0.to_bits(), want.1.to_bits()));
+                    assert_eq!(pairs.sep_from(pairs.pos(a), b), got);
+                    let (w, f) = kernel::w_and_grad_factor(pairs.r2(a, b).sqrt(), pairs.h_ab(a, b));
+                    assert_eq!((w.to_bits(), f.to_bits()), (pairs.w[k].to_bits(), pairs.f[k].to_bits()));
+                    seam += usize::from((x[a] - x[b]).abs() > 0.5);
+                }
+            }
+            if domain.periodic[0].is_some() {
+                assert!(seam > 0, "no pair across the seam was tested");
+            }
+        }
+        // Far separations (outside the box): the out-of-line path, same value.
+        let mut pairs = Pairs::default();
+        let domain = Domain { periodic: [Some((0.0, 1.0)), Some((0.0, 2.0))] };
+        pairs.set_domain(domain);
+        (pairs.x, pairs.y) = (vec![0.1, 2.4, -1.9, 0.6], vec![0.2, 3.9, -3.5, 1.0]);
+        for a in 0..4 {
+            for b in 0..4 {
+                let want = (domain.min_image(0, pairs.x[a] - pairs.x[b]), domain.min_image(1, pairs.y[a] - pairs.y[b]));
+                let got = pairs.sep(a, b);
+                assert_eq!((got.0.to_bits(), got.1.to_bits()), (want.0.to_bits(), want.1.to_bits()), "{a} {b}");
+            }
+        }
+    }
+}
