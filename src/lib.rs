@@ -25,6 +25,7 @@ pub mod probes;
 pub mod run;
 pub mod sim;
 pub mod step;
+pub mod surface_pressure;
 pub mod timestep;
 pub mod timing;
 pub mod verlet;

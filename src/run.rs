@@ -210,12 +210,13 @@ fn drive(
     };
     // The fluid's force on bodies (forces.csv, forces.rs).
     let bodies = crate::forces::body_blocks(&sim.case);
+    let surface = crate::surface_pressure::body_samples(&sim.case, &bodies);
     let mut force_file = if bodies.is_empty() {
         None
     } else {
         let mut header = vec!["t".to_string()];
         for (name, _) in &bodies {
-            for part in ["pressure", "viscous", "total"] {
+            for part in ["pressure", "viscous", "total", "surface_pressure"] {
                 header.push(format!("{name}_fx_{part}"));
                 header.push(format!("{name}_fy_{part}"));
             }
@@ -284,8 +285,9 @@ fn drive(
         }
         if let Some(w) = force_file.as_mut() {
             let mut row = vec![sim.t];
-            for (pr, vi) in crate::forces::forces(sim, &bodies) {
-                row.extend([pr[0], pr[1], vi[0], vi[1], pr[0] + vi[0], pr[1] + vi[1]]);
+            let on_surface = crate::surface_pressure::surface_pressure(sim, &surface);
+            for ((pr, vi), su) in crate::forces::forces(sim, &bodies).into_iter().zip(on_surface) {
+                row.extend([pr[0], pr[1], vi[0], vi[1], pr[0] + vi[0], pr[1] + vi[1], su[0], su[1]]);
             }
             w.row(&row)?;
         }

@@ -121,3 +121,66 @@ fn pressure_force_of_a_fluid_at_rest_under_gravity() {
         assert!((walls.0[1] / weight - 1.0).abs() < 0.02, "t = {t}: pressure {:e} N/m", walls.0[1]);
     }
 }
+
+/// The surface-integral pressure force (`surface_pressure.rs`) on a cylinder
+/// off the lattice's symmetry, in fluid at rest, with the pressure set to
+/// P0 + G (x − x_c): −G A along x (A the enclosed area; the linear fit is
+/// exact for a linear field), however large the level P0. The pair sum of
+/// `forces.rs` is printed beside it (−0.08 % here; on this regular lattice it
+/// has no level term either, which it does in a disordered flow: CFD2).
+#[test]
+fn surface_pressure_force_is_the_gradient_times_the_area_whatever_the_level() {
+    let (dx, r) = (0.0025, 0.02);
+    let src = format!(
+        r#"
+[materials.water]
+density = 1000.0
+viscosity = 1.0e-3
+[particles]
+dx = {dx}
+h_over_dx = 1.2
+[domain]
+periodic_x = [0.0, 0.1]
+periodic_y = [0.0, 0.1]
+[[fluid]]
+material = "water"
+x = [0.0, 0.1]
+y = [0.0, 0.1]
+[[wall]]
+name = "cylinder"
+material = "water"
+x = [0.025, 0.075]
+y = [0.025, 0.075]
+circle = [0.0512, 0.0507, {r}]
+[time]
+t_end = 1.0
+[[force]]
+name = "cylinder"
+blocks = ["cylinder"]
+"#
+    );
+    let c = sphfsi::case::parse(&src, "cylinder.toml").unwrap();
+    let mut sim = Simulation::new(c, "cylinder.toml", &src).unwrap();
+    let bodies = sphfsi::forces::body_blocks(&sim.case);
+    let pieces = sphfsi::surface_pressure::body_samples(&sim.case, &bodies);
+    let area = std::f64::consts::PI * r * r;
+    let g = 250.0; // Pa/m
+    for p0 in [0.0, 1.0e3, 1.0e5] {
+        let p = &mut sim.particles;
+        for i in 0..p.len() {
+            p.p[i] = p0 + g * (p.x[i] - 0.0512);
+        }
+        let f = sphfsi::surface_pressure::surface_pressure(&sim, &pieces)[0];
+        let pair = sphfsi::forces::forces(&sim, &bodies)[0].0;
+        eprintln!(
+            "P0 = {p0:e} Pa: surface ({:.6e}, {:.2e}) N/m, pair sum ({:.6e}, {:.2e}), -G A = {:.6e}",
+            f[0],
+            f[1],
+            pair[0],
+            pair[1],
+            -g * area
+        );
+        assert!((f[0] / (-g * area) - 1.0).abs() < 2e-3, "P0 = {p0}: Fx = {} against {}", f[0], -g * area);
+        assert!(f[1].abs() < 1e-9 * (1.0 + p0) * r, "P0 = {p0}: Fy = {}", f[1]);
+    }
+}

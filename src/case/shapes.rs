@@ -39,6 +39,94 @@ impl Shape<'_> {
         self.circle.is_some_and(|c| in_circle(c, x, y)) || self.polygon.is_some_and(|p| in_polygon(p, x, y))
     }
 
+    /// Pieces of the boundary of the shape (of the union: the circle's arcs
+    /// outside the polygon and the polygon's edges outside the circle), each
+    /// at most `spacing` long: (sample point on the boundary, n ds, where n is
+    /// the outward normal and ds the piece's chord length). The arcs and
+    /// edges are split exactly where they cross, and each piece's n ds is its
+    /// chord turned outward, so that Σ n ds over the closed boundary is zero
+    /// to rounding: a uniform pressure gives no force.
+    pub fn boundary_pieces(&self, spacing: f64) -> Vec<([f64; 2], [f64; 2])> {
+        let mut out = Vec::new();
+        // Crossings of the polygon's edges with the circle: (edge, t along it).
+        let mut cross: Vec<(usize, f64)> = Vec::new();
+        if let (Some([xc, yc, r]), Some(poly)) = (self.circle, self.polygon) {
+            let m = poly.len();
+            for i in 0..m {
+                let ([ax, ay], [bx, by]) = (poly[i], poly[(i + 1) % m]);
+                let (ex, ey, ox, oy) = (bx - ax, by - ay, ax - xc, ay - yc);
+                let len2 = ex * ex + ey * ey;
+                let (b2, c2) = (ox * ex + oy * ey, ox * ox + oy * oy - r * r);
+                let disc = b2 * b2 - len2 * c2;
+                if len2 > 0.0 && disc > 0.0 {
+                    for t in [(-b2 - disc.sqrt()) / len2, (-b2 + disc.sqrt()) / len2] {
+                        if t > 0.0 && t < 1.0 {
+                            cross.push((i, t));
+                        }
+                    }
+                }
+            }
+        }
+        if let Some([xc, yc, r]) = self.circle {
+            let at = |th: f64| [xc + r * th.cos(), yc + r * th.sin()];
+            let mut cuts: Vec<f64> = cross
+                .iter()
+                .map(|&(i, t)| {
+                    let poly = self.polygon.unwrap_or(&[]);
+                    let ([ax, ay], [bx, by]) = (poly[i], poly[(i + 1) % poly.len()]);
+                    (ay + t * (by - ay) - yc).atan2(ax + t * (bx - ax) - xc)
+                })
+                .collect();
+            cuts.sort_by(f64::total_cmp);
+            if cuts.is_empty() {
+                cuts.push(0.0);
+            }
+            for (k, &t0) in cuts.iter().enumerate() {
+                let t1 = if k + 1 < cuts.len() { cuts[k + 1] } else { cuts[0] + std::f64::consts::TAU };
+                let mid = at(0.5 * (t0 + t1));
+                if self.polygon.is_some_and(|p| in_polygon(p, mid[0], mid[1])) {
+                    continue;
+                }
+                let n = ((r * (t1 - t0) / spacing).ceil() as usize).max(1);
+                for j in 0..n {
+                    let (s0, s1) = (t0 + (t1 - t0) * j as f64 / n as f64, t0 + (t1 - t0) * (j + 1) as f64 / n as f64);
+                    let (p0, p1) = (at(s0), at(s1));
+                    // Counter-clockwise: the outside is to the right of the chord.
+                    out.push((at(0.5 * (s0 + s1)), [p1[1] - p0[1], p0[0] - p1[0]]));
+                }
+            }
+        }
+        if let Some(poly) = self.polygon {
+            let sense = if signed_area2(poly) > 0.0 { 1.0 } else { -1.0 };
+            let m = poly.len();
+            for i in 0..m {
+                let ([ax, ay], [bx, by]) = (poly[i], poly[(i + 1) % m]);
+                let mut ts: Vec<f64> = cross.iter().filter(|c| c.0 == i).map(|c| c.1).collect();
+                ts.sort_by(f64::total_cmp);
+                ts.insert(0, 0.0);
+                ts.push(1.0);
+                let point = |t: f64| [ax + t * (bx - ax), ay + t * (by - ay)];
+                for w in ts.windows(2) {
+                    let mid = point(0.5 * (w[0] + w[1]));
+                    if self.circle.is_some_and(|[xc, yc, r]| (mid[0] - xc).hypot(mid[1] - yc) < r) {
+                        continue;
+                    }
+                    let len = (bx - ax).hypot(by - ay) * (w[1] - w[0]);
+                    let n = ((len / spacing).ceil() as usize).max(1);
+                    for j in 0..n {
+                        let (s0, s1) = (
+                            w[0] + (w[1] - w[0]) * j as f64 / n as f64,
+                            w[0] + (w[1] - w[0]) * (j + 1) as f64 / n as f64,
+                        );
+                        let (p0, p1) = (point(s0), point(s1));
+                        out.push((point(0.5 * (s0 + s1)), [sense * (p1[1] - p0[1]), sense * (p0[0] - p1[0])]));
+                    }
+                }
+            }
+        }
+        out
+    }
+
     /// Outward normal and depth of the point (x, y) inside the shape: from the
     /// nearest point of the union's boundary, i.e. of the circle's arc outside
     /// the polygon and the polygon's edges outside the circle. The normal is
@@ -116,6 +204,46 @@ mod tests {
         assert!((n[0]).abs() < 1e-15 && (n[1] - 1.0).abs() < 1e-15 && (d - 0.1).abs() < 1e-15);
         let (n, d) = s.normal_and_depth(0.2, 0.5);
         assert!((n[0] + 1.0).abs() < 1e-15 && (d - 0.2).abs() < 1e-15);
+    }
+
+    /// The boundary pieces close (Σ n ds = 0), add up to the union's
+    /// perimeter, are no longer than the spacing, lie on the boundary, and
+    /// integrate the area: ½ Σ x·n ds = A (divergence theorem, exact for the
+    /// chords' polygon, close for the arcs).
+    #[test]
+    fn boundary_pieces_close_and_measure_the_union() {
+        let flag = [[0.2, 0.19], [0.6, 0.19], [0.6, 0.21], [0.2, 0.21]];
+        let cw: Vec<[f64; 2]> = flag.iter().rev().copied().collect();
+        let r = 0.05;
+        let x0 = (r * r - 0.01f64 * 0.01).sqrt(); // where the flag's faces leave the circle
+        let theta = (0.01f64 / r).asin();
+        let perimeter = r * (std::f64::consts::TAU - 2.0 * theta) + 2.0 * (0.4 - x0) + 0.02;
+        let area = std::f64::consts::PI * r * r - (r * r * theta - 0.01 * x0) + 0.02 * (0.4 - x0);
+        for poly in [&flag[..], &cw[..]] {
+            let s = Shape { circle: Some([0.2, 0.2, r]), polygon: Some(poly) };
+            let spacing = 0.0025;
+            let pieces = s.boundary_pieces(spacing);
+            let (mut sx, mut sy, mut len, mut a2) = (0.0, 0.0, 0.0, 0.0);
+            for (x, n) in &pieces {
+                let ds = n[0].hypot(n[1]);
+                assert!(ds <= spacing * (1.0 + 1e-12), "piece of {ds}");
+                let on_arc = ((x[0] - 0.2).hypot(x[1] - 0.2) - r).abs() < 1e-12;
+                let on_flag = (x[1] - 0.19).abs() < 1e-12 || (x[1] - 0.21).abs() < 1e-12 || (x[0] - 0.6).abs() < 1e-12;
+                assert!(on_arc || on_flag, "{x:?} is not on the boundary");
+                (sx, sy, len) = (sx + n[0], sy + n[1], len + ds);
+                a2 += (x[0] - 0.2) * n[0] + (x[1] - 0.2) * n[1];
+            }
+            assert!(sx.abs() < 1e-15 && sy.abs() < 1e-15, "sum n ds = ({sx}, {sy})");
+            assert!((len / perimeter - 1.0).abs() < 1e-4, "perimeter {len} vs {perimeter}");
+            assert!((0.5 * a2 / area - 1.0).abs() < 1e-3, "area {} vs {area}", 0.5 * a2);
+        }
+        // A circle alone, a polygon alone.
+        let c = Shape { circle: Some([0.0, 0.0, 1.0]), polygon: None }.boundary_pieces(0.1);
+        assert_eq!(c.len(), 63);
+        let sq = [[0.0, 0.0], [1.0, 0.0], [1.0, 1.0], [0.0, 1.0]];
+        let q = Shape { circle: None, polygon: Some(&sq) }.boundary_pieces(0.3);
+        assert_eq!(q.len(), 16);
+        assert!(q.iter().all(|(x, n)| (x[1] == 0.0) == (n[1] < 0.0)), "outward normals");
     }
 
     #[test]
