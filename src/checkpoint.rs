@@ -106,7 +106,7 @@ pub enum RestoreError {
     #[error("checkpoint array `{name}` has {found} values, expected {expected}")]
     Length { name: String, found: usize, expected: usize },
     #[error(
-        "the case file differs from the one the checkpoint came from in {0}; only [time] t_end, elastic, multirate and max_substeps, [pressure.cg] refactor_iterations and the output and checkpoint cadences may change on a restart"
+        "the case file differs from the one the checkpoint came from in {0}; only [time] t_end, elastic, multirate and max_substeps, [pressure.cg] method and refactor_iterations and the output and checkpoint cadences may change on a restart"
     )]
     CaseChanged(String),
 }
@@ -124,6 +124,11 @@ pub fn incompatible_changes(old: &CaseFile, new: &CaseFile) -> Vec<&'static str>
     // when cholesky-pcg refreshes its factor: the state is the same.
     n.time.elastic = old.time.elastic;
     n.pressure.cg.refactor_iterations = old.pressure.cg.refactor_iterations;
+    // And the method of the cg solve (a long run carried on, or measured,
+    // with another solver from where it stands): every method solves the
+    // same system to the same tolerance. A Cholesky factor kept in the
+    // checkpoint serves only cholesky-pcg, which refreshes it as usual.
+    n.pressure.cg.method = old.pressure.cg.method;
     n.output.every = old.output.every;
     n.output.vtk = old.output.vtk;
     n.checkpoint = old.checkpoint;
@@ -174,6 +179,12 @@ pub fn allowed_changes(old: &CaseFile, new: &CaseFile) -> Vec<String> {
             "[pressure.cg] refactor_iterations {} -> {}",
             old.pressure.cg.refactor_iterations, new.pressure.cg.refactor_iterations
         ));
+    }
+    if old.pressure.cg.method != new.pressure.cg.method {
+        let name = |m: crate::case::model::CgMethodSpec| {
+            clap::ValueEnum::to_possible_value(&m).map_or(format!("{m:?}"), |v| v.get_name().to_string())
+        };
+        v.push(format!("[pressure.cg] method {} -> {}", name(old.pressure.cg.method), name(new.pressure.cg.method)));
     }
     if old.output.every != new.output.every {
         v.push(format!("[output] every {:?} -> {:?}", old.output.every, new.output.every));

@@ -219,6 +219,11 @@ fn restart_may_change_the_multirate_settings() {
     assert!(sphfsi::checkpoint::incompatible_changes(&old, &new).is_empty());
     let changes = sphfsi::checkpoint::allowed_changes(&old, &new);
     assert!(changes.iter().any(|c| c.contains("[time] elastic None -> Some(0.1)")), "{changes:?}");
+    let amg = format!("{src}\n[pressure.cg]\nmethod = \"amg-pcg\"\n");
+    let new = sphfsi::case::parse(&amg, "amg.toml").unwrap();
+    assert!(sphfsi::checkpoint::incompatible_changes(&old, &new).is_empty());
+    let changes = sphfsi::checkpoint::allowed_changes(&old, &new);
+    assert!(changes.iter().any(|c| c.contains("[pressure.cg] method pcg -> amg-pcg")), "{changes:?}");
     let courant = src.replace("[time]\n", "[time]\ncfl = 0.05\n");
     let bad = sphfsi::case::parse(&courant, "bad.toml").unwrap();
     assert_eq!(sphfsi::checkpoint::incompatible_changes(&old, &bad), vec!["time"]);
@@ -341,4 +346,45 @@ fn cholesky_pcg_resumes_bit_for_bit() {
     }
     let p = |s: &sphfsi::sim::Simulation| s.particles.p.iter().map(|v| v.to_bits()).collect::<Vec<_>>();
     assert_ne!(p(&straight), p(&refactored));
+}
+
+/// A cholesky-pcg run resumed with `method = "amg-pcg"` (a restart may change
+/// the cg method): the resumed steps solve with the multigrid preconditioner
+/// (more than the two or three iterations of the kept factor) and follow the
+/// uninterrupted run to the solver's tolerance.
+#[test]
+fn a_restart_may_switch_the_cg_method() {
+    use sphfsi::checkpoint::{RunProgress, restore, snapshot};
+    let src = std::fs::read_to_string(Path::new(env!("CARGO_MANIFEST_DIR")).join("cases/pulsatile_channel_rigid.toml"))
+        .unwrap();
+    let amg = src.replace("method = \"cholesky-pcg\"", "method = \"amg-pcg\"");
+    assert_ne!(amg, src, "the shipped case uses cholesky-pcg");
+    let make = || {
+        let case = sphfsi::case::parse(&src, "rigid.toml").unwrap();
+        sphfsi::sim::Simulation::new(case, "rigid.toml", &src).unwrap()
+    };
+    let (first, second) = (8, 8);
+    let mut straight = make();
+    for _ in 0..first + second {
+        let dt = straight.next_dt();
+        straight.step_once(dt).unwrap();
+    }
+    let mut head = make();
+    for _ in 0..first {
+        let dt = head.next_dt();
+        head.step_once(dt).unwrap();
+    }
+    let snap = snapshot(&head, &RunProgress::default());
+    let (mut resumed, _) = restore(&snap, Some(("amg.toml", &amg))).unwrap();
+    let mut iterations = Vec::new();
+    for _ in 0..second {
+        let dt = resumed.next_dt();
+        iterations.push(resumed.step_once(dt).unwrap().pressure.iterations);
+    }
+    eprintln!("amg-pcg iterations after the restart: {iterations:?}");
+    assert!(iterations.iter().all(|&i| i >= 5), "not the kept factor's few iterations: {iterations:?}");
+    let peak = straight.particles.p.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+    let diff = straight.particles.p.iter().zip(&resumed.particles.p).fold(0.0f64, |m, (a, b)| m.max((a - b).abs()));
+    eprintln!("max |P| difference {diff:.3e} of a peak {peak:.3e} Pa");
+    assert!(diff <= 1e-6 * peak, "{diff} Pa of {peak}");
 }
