@@ -59,29 +59,40 @@ fn the_cylinder_and_flag_are_cut_from_the_channel() {
     assert_eq!(n_fluid, 500 * 82 - expected);
 }
 
-/// The full CFD2 run (≈ 1 h on 2 cores; `cargo test --release --test
+/// The full CFD2 run (≈ 40 min on 2 cores; `cargo test --release --test
 /// turek_hron -- --ignored`): the steady drag and lift on cylinder + flag,
-/// averaged over every step of the last 0.5 s (the pressure part is noisy
-/// from step to step, ±40 N/m), within 5 % of Turek & Hron's 136.7 and
-/// 10.53 N/m (issue 8).
+/// averaged over every step of the last 0.5 s, within 5 % of Turek & Hron's
+/// 136.7 and 10.53 N/m (issue 8). The pressure part is the surface integral
+/// −∮ P n ds that defines it (`surface_pressure.rs`), the viscous part the
+/// reaction of the Morris term; the pair sum of eq. 25 is printed beside it.
+/// The pair sum moves with the channel's pressure level (9 N/m per kPa by
+/// t = 1.5 s), which the PPE lets swing by kPa from step to step: over
+/// 2.5–3 s it gave a lift of 1.4 N/m where the surface integral gives 10.6.
+/// Expected to fail: over the output frames of 4.5–5 s (session 13) the
+/// drag was 152.5 N/m (+11.5 %) and the lift 6.5 N/m (−38 %).
 #[test]
 #[ignore]
 fn cfd2_drag_and_lift_within_5_percent() {
     let mut sim = shipped();
     let bodies = sphfsi::forces::body_blocks(&sim.case);
+    let pieces = sphfsi::surface_pressure::body_samples(&sim.case, &bodies);
     let t_end = sim.case.time.t_end;
     sim.advance_to(t_end - 0.5, |_| {}).unwrap();
-    let (mut fx, mut fy, mut n) = (0.0, 0.0, 0u64);
+    let (mut pair, mut surface, mut n) = ([0.0; 2], [0.0; 2], 0u64);
     sim.advance_to(t_end, |s| {
-        let f = sphfsi::forces::forces(s, &bodies)[0];
-        fx += f.0[0] + f.1[0];
-        fy += f.0[1] + f.1[1];
+        let (pr, vi) = sphfsi::forces::forces(s, &bodies)[0];
+        let su = sphfsi::surface_pressure::surface_pressure(s, &pieces)[0];
+        for d in 0..2 {
+            pair[d] += pr[d] + vi[d];
+            surface[d] += su[d] + vi[d];
+        }
         n += 1;
     })
     .unwrap();
-    let (drag, lift) = (fx / n as f64, fy / n as f64);
+    let mean = |f: [f64; 2]| (f[0] / n as f64, f[1] / n as f64);
+    let ((drag, lift), (pair_drag, pair_lift)) = (mean(surface), mean(pair));
     eprintln!(
-        "over {n} steps: mean drag {drag:.3} N/m ({:+.2} %), lift {lift:.3} N/m ({:+.2} %)",
+        "over {n} steps: drag {drag:.3} N/m ({:+.2} %), lift {lift:.3} N/m ({:+.2} %); with the pair sum {pair_drag:.3}, {pair_lift:.3}",
         100.0 * (drag / 136.7 - 1.0),
         100.0 * (lift / 10.53 - 1.0)
     );
