@@ -35,6 +35,12 @@ use std::fmt;
 
 /// Relative enlargement of the cell side over the largest support radius.
 const SIDE_MARGIN: f64 = 1.0 + 1e-6;
+
+/// Cells of half the support for the gather, and the 5 × 5 block around a
+/// particle's cell searched: 25/4 support² of candidates instead of the 3 × 3
+/// block's 9 (the circle of the support is π of them), a third fewer pair
+/// tests. The rows are sorted, so the list is the same whatever the cells.
+const GATHER_REACH: u32 = 2;
 /// Largest number of cells on one axis (Morton codes then fit in 42 bits).
 const AXIS_CAP: u32 = 1 << 21;
 /// Rows per gather task (fixed, so that the work split never depends on the thread count).
@@ -256,6 +262,8 @@ struct Axis {
     side: f64,
     cells: u32,
     periodic: bool,
+    /// Cells searched on each side of a particle's own (the support spans at most this many).
+    reach: u32,
 }
 
 impl Axis {
@@ -271,9 +279,9 @@ impl Axis {
             (cap, (width / f64::from(cap - 1)).max(side))
         };
         if side.is_finite() {
-            Axis { origin: min, side, cells, periodic: false }
+            Axis { origin: min, side, cells, periodic: false, reach: 1 }
         } else {
-            Axis { origin: min, side: f64::INFINITY, cells: 1, periodic: false }
+            Axis { origin: min, side: f64::INFINITY, cells: 1, periodic: false, reach: 1 }
         }
     }
 
@@ -282,7 +290,7 @@ impl Axis {
         let l = hi - lo;
         let fit = (l / side).floor();
         let cells = if fit >= f64::from(cap) { cap } else { (fit as u32).max(1) };
-        Axis { origin: lo, side: l / f64::from(cells), cells, periodic: true }
+        Axis { origin: lo, side: l / f64::from(cells), cells, periodic: true, reach: 1 }
     }
 
     /// Cell coordinate of `v` (monotone in `v`, clamped into the grid).
@@ -298,22 +306,23 @@ impl Axis {
         }
     }
 
-    /// The distinct cells within one cell of `c`, as at most two inclusive runs.
+    /// The distinct cells within `reach` cells of `c`, as at most two
+    /// inclusive runs (ascending; a periodic axis wraps).
     #[inline]
     fn around(&self, c: u32) -> ([(u32, u32); 2], usize) {
-        let n = self.cells;
+        let (n, r) = (self.cells, self.reach);
         if self.periodic {
-            if n < 3 {
+            if n < 2 * r + 1 {
                 ([(0, n - 1), (0, 0)], 1)
-            } else if c == 0 {
-                ([(0, 1), (n - 1, n - 1)], 2)
-            } else if c == n - 1 {
-                ([(0, 0), (n - 2, n - 1)], 2)
+            } else if c < r {
+                ([(0, c + r), (n - (r - c), n - 1)], 2)
+            } else if c + r > n - 1 {
+                ([(0, c + r - n), (c - r, n - 1)], 2)
             } else {
-                ([(c - 1, c + 1), (0, 0)], 1)
+                ([(c - r, c + r), (0, 0)], 1)
             }
         } else {
-            ([(c.saturating_sub(1), (c + 1).min(n - 1)), (0, 0)], 1)
+            ([(c.saturating_sub(r), (c + r).min(n - 1)), (0, 0)], 1)
         }
     }
 }
@@ -357,7 +366,17 @@ fn spread_bits(v: u32) -> u64 {
 
 /// Checks the input and sets up the grid. `Ok(None)` when no pair is possible
 /// (fewer than two particles, or a non-positive support radius).
-fn prepare(x: &[f64], y: &[f64], h: &[f64], kappa: f64, domain: &Domain) -> Result<Option<Grid>, NeighbourError> {
+/// The grid for a search (`reach` cells of side ≥ support/`reach` on each
+/// side of a particle's own: 1 for the Morton order, [`GATHER_REACH`] for the
+/// gather), after the input checks.
+fn prepare(
+    x: &[f64],
+    y: &[f64],
+    h: &[f64],
+    kappa: f64,
+    domain: &Domain,
+    reach: u32,
+) -> Result<Option<Grid>, NeighbourError> {
     let n = x.len();
     assert_eq!(y.len(), n, "neighbour search: x and y lengths differ");
     assert_eq!(h.len(), n, "neighbour search: x and h lengths differ");
@@ -400,7 +419,7 @@ fn prepare(x: &[f64], y: &[f64], h: &[f64], kappa: f64, domain: &Domain) -> Resu
         return Ok(None);
     }
 
-    let side = support * SIDE_MARGIN;
+    let side = support * SIDE_MARGIN / f64::from(reach);
     let budget = (8 * n as u64).clamp(4096, 1 << 31);
     let make = |axis: usize, cap: u32| match domain.periodic[axis] {
         Some((lo, hi)) => Axis::periodic(lo, hi, side, cap),
@@ -408,7 +427,9 @@ fn prepare(x: &[f64], y: &[f64], h: &[f64], kappa: f64, domain: &Domain) -> Resu
     };
     let mut cap = [AXIS_CAP; 2];
     loop {
-        let grid = Grid { ax: make(0, cap[0]), ay: make(1, cap[1]) };
+        let (mut ax, mut ay) = (make(0, cap[0]), make(1, cap[1]));
+        (ax.reach, ay.reach) = (reach, reach);
+        let grid = Grid { ax, ay };
         if grid.cells() as u64 <= budget {
             return Ok(Some(grid));
         }
@@ -473,25 +494,34 @@ impl Gather<'_> {
         let me = (self.x[i], self.y[i], self.h[i]);
         let (rows, nrows) = self.grid.ay.around(cy);
         let (cols, ncols) = self.grid.ax.around(cx);
+        // Room for every candidate at once, then one truncation.
+        let mut room = 0;
+        for &(r0, r1) in &rows[..nrows] {
+            for r in r0..=r1 {
+                for &(c0, c1) in &cols[..ncols] {
+                    room += (self.cell_start[(r * nx + c1) as usize + 1] - self.cell_start[(r * nx + c0) as usize])
+                        as usize;
+                }
+            }
+        }
+        let start = buf.len();
+        buf.resize(start + room, 0);
+        let out = &mut buf[start..];
+        let mut m = 0;
         for &(r0, r1) in &rows[..nrows] {
             for r in r0..=r1 {
                 for &(c0, c1) in &cols[..ncols] {
                     let s = self.cell_start[(r * nx + c0) as usize] as usize;
                     let e = self.cell_start[(r * nx + c1) as usize + 1] as usize;
-                    let mut len = buf.len();
-                    buf.resize(len + (e - s), 0);
-                    let out = &mut buf[len..];
-                    let mut m = 0;
                     for (&j, &other) in self.order[s..e].iter().zip(&self.sorted[s..e]) {
                         let hit = j as usize != i && is_pair(&self.domain, self.kappa, me, other);
                         out[m] = j;
                         m += usize::from(hit);
                     }
-                    len += m;
-                    buf.truncate(len);
                 }
             }
         }
+        buf.truncate(start + m);
     }
 
     /// Appends the sorted rows `r0..r0 + counts.len()` to `buf` and their lengths to `counts`.
@@ -553,7 +583,7 @@ impl NeighbourSearch {
         out: &mut NeighbourList,
     ) -> Result<(), NeighbourError> {
         let n = x.len();
-        let grid = prepare(x, y, h, kappa, domain)?;
+        let grid = prepare(x, y, h, kappa, domain, GATHER_REACH)?;
         out.offsets.clear();
         out.offsets.resize(n + 1, 0);
         out.indices.clear();
@@ -648,7 +678,7 @@ impl NeighbourSearch {
         domain: &Domain,
     ) -> Result<Vec<u32>, NeighbourError> {
         let n = x.len();
-        let Some(grid) = prepare(x, y, h, kappa, domain)? else {
+        let Some(grid) = prepare(x, y, h, kappa, domain, 1)? else {
             return Ok((0..n as u32).collect());
         };
         self.keys.resize(n, 0);
@@ -748,9 +778,9 @@ mod tests {
         Ok(())
     }
 
-    /// Cell of every particle in the grid that `build` and `morton_permutation` use.
+    /// Cell of every particle in the grid that `morton_permutation` uses.
     fn cells_of(x: &[f64], y: &[f64], h: &[f64], kappa: f64, d: &Domain) -> Vec<u32> {
-        let g = prepare(x, y, h, kappa, d).unwrap().unwrap();
+        let g = prepare(x, y, h, kappa, d, 1).unwrap().unwrap();
         x.iter().zip(y).map(|(&a, &b)| g.cell_id(a, b)).collect()
     }
 
@@ -999,7 +1029,7 @@ mod tests {
             assert_eq!(perm.len(), n);
             // Contiguous cells, Morton order between cells, stable inside.
             let cells = cells_of(&x, &y, &h, 2.0, &d);
-            let g = prepare(&x, &y, &h, 2.0, &d).unwrap().unwrap();
+            let g = prepare(&x, &y, &h, 2.0, &d, 1).unwrap().unwrap();
             let mut done = std::collections::HashSet::new();
             for k in 1..n {
                 let (a, b) = (perm[k - 1] as usize, perm[k] as usize);
@@ -1102,7 +1132,7 @@ mod tests {
             assert!(a.neighbours(5).contains(&6));
         }
         // Cell counts stay bounded.
-        let g = prepare(&x, &y, &h, 2.0, &OPEN).unwrap().unwrap();
+        let g = prepare(&x, &y, &h, 2.0, &OPEN, 1).unwrap().unwrap();
         assert!(g.cells() <= 4096);
         let mut s = NeighbourSearch::new();
         let perm = s.morton_permutation(&x, &y, &h, 2.0, &OPEN).unwrap();
