@@ -677,15 +677,34 @@ impl NeighbourSearch {
         kappa: f64,
         domain: &Domain,
     ) -> Result<Vec<u32>, NeighbourError> {
+        let mut perm = Vec::new();
+        self.morton_permutation_into(x, y, h, kappa, domain, &mut perm)?;
+        Ok(perm)
+    }
+
+    /// [`morton_permutation`](Self::morton_permutation) into `perm` (its
+    /// buffer kept by the caller: a step that re-sorts then allocates and
+    /// frees nothing of the particles' size).
+    pub fn morton_permutation_into(
+        &mut self,
+        x: &[f64],
+        y: &[f64],
+        h: &[f64],
+        kappa: f64,
+        domain: &Domain,
+        perm: &mut Vec<u32>,
+    ) -> Result<(), NeighbourError> {
         let n = x.len();
+        perm.clear();
         let Some(grid) = prepare(x, y, h, kappa, domain, 1)? else {
-            return Ok((0..n as u32).collect());
+            perm.extend(0..n as u32);
+            return Ok(());
         };
         self.keys.resize(n, 0);
         self.keys.par_iter_mut().enumerate().for_each(|(i, k)| *k = grid.morton(x[i], y[i]));
         let max_code = self.keys.iter().copied().max().unwrap_or(0);
         let bits = u64::BITS - max_code.leading_zeros();
-        let mut perm: Vec<u32> = (0..n as u32).collect();
+        perm.extend(0..n as u32);
         self.keys_tmp.resize(n, 0);
         self.perm_tmp.resize(n, 0);
         let radix = 1usize << RADIX_BITS;
@@ -703,17 +722,17 @@ impl NeighbourSearch {
                 *c = acc;
                 acc += v;
             }
-            for (&k, &p) in self.keys.iter().zip(&perm) {
+            for (&k, &p) in self.keys.iter().zip(perm.iter()) {
                 let d = ((k >> shift) & mask) as usize;
                 self.keys_tmp[counts[d]] = k;
                 self.perm_tmp[counts[d]] = p;
                 counts[d] += 1;
             }
             std::mem::swap(&mut self.keys, &mut self.keys_tmp);
-            std::mem::swap(&mut perm, &mut self.perm_tmp);
+            std::mem::swap(perm, &mut self.perm_tmp);
             shift += RADIX_BITS;
         }
-        Ok(perm)
+        Ok(())
     }
 }
 

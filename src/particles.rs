@@ -185,18 +185,26 @@ impl Particles {
 
     /// Reorder every field: after the call, slot k holds the particle that was at `perm[k]`.
     pub fn permute(&mut self, perm: &[u32]) {
+        self.permute_with(perm, &mut Vec::new(), &mut Vec::new());
+    }
+
+    /// [`permute`](Self::permute) through the caller's scratch buffers (each
+    /// left holding one field's old values): kept across steps, a re-sort
+    /// then allocates and frees nothing. (Freeing a buffer of the particles'
+    /// size raises glibc's mmap threshold, and the heap then keeps later
+    /// large allocations: measured +44 bytes per particle of peak at 10⁶ on
+    /// 2 threads.)
+    pub fn permute_with(&mut self, perm: &[u32], tmp_f: &mut Vec<f64>, tmp_u: &mut Vec<u32>) {
         assert_eq!(perm.len(), self.len(), "permutation length");
-        let mut tmp_f = Vec::with_capacity(perm.len());
         for f in self.f64_fields_mut() {
             tmp_f.clear();
             tmp_f.extend(perm.iter().map(|&k| f[k as usize]));
-            std::mem::swap(f, &mut tmp_f);
+            std::mem::swap(f, tmp_f);
         }
-        let mut tmp_u = Vec::with_capacity(perm.len());
         for f in self.u32_fields_mut() {
             tmp_u.clear();
             tmp_u.extend(perm.iter().map(|&k| f[k as usize]));
-            std::mem::swap(f, &mut tmp_u);
+            std::mem::swap(f, tmp_u);
         }
     }
 

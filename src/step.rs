@@ -54,6 +54,11 @@ pub struct StepSettings {
 /// Per-step scratch arrays (rebuilt each step; not state).
 #[derive(Default)]
 pub struct Scratch {
+    /// The re-sort's permutation and its scratch (kept: a re-sort then
+    /// allocates and frees nothing of the particles' size; `Particles::permute_with`).
+    perm: Vec<u32>,
+    sort_f: Vec<f64>,
+    sort_u: Vec<u32>,
     u_t: Vec<f64>,
     v_t: Vec<f64>,
     rho_t: Vec<f64>,
@@ -225,11 +230,11 @@ impl Stepper {
             let _g = tracing::info_span!("neighbours").entered();
             periodic::wrap_positions(&domain, &mut p.x, &mut p.y);
             if sort_step {
-                let perm = self
-                    .search
-                    .morton_permutation(&p.x, &p.y, &p.h, kernel::SUPPORT, &domain)
+                let s = &mut self.s;
+                self.search
+                    .morton_permutation_into(&p.x, &p.y, &p.h, kernel::SUPPORT, &domain, &mut s.perm)
                     .map_err(|source| StepError::Neighbours { step, source })?;
-                p.permute(&perm);
+                p.permute_with(&s.perm, &mut s.sort_f, &mut s.sort_u);
                 self.reference.valid = false;
                 self.verlet.invalidate();
             }
