@@ -55,12 +55,18 @@ pub fn surface_pressure(sim: &Simulation, samples: &[Option<Pieces>]) -> Vec<[f6
         .iter()
         .map(|s| {
             let Some(s) = s else { return [f64::NAN; 2] };
-            // Candidates: the fluid particles within a support of the samples' box.
+            // Candidates: the fluid particles within a support of the samples'
+            // box (all of a periodic axis: the box may cross its seam).
             let (mut lo, mut hi) = ([f64::INFINITY; 2], [f64::NEG_INFINITY; 2]);
             for (x, _) in s {
                 for d in 0..2 {
                     lo[d] = lo[d].min(x[d] - reach);
                     hi[d] = hi[d].max(x[d] + reach);
+                }
+            }
+            for d in 0..2 {
+                if domain.periodic[d].is_some() {
+                    (lo[d], hi[d]) = (f64::NEG_INFINITY, f64::INFINITY);
                 }
             }
             let near: Vec<usize> = (0..p.len())
