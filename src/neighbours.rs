@@ -15,15 +15,16 @@
 //!
 //! # The grid
 //!
-//! Cells have a side of at least the largest support radius `kappa * max(h)`
-//! (plus a relative safety margin of 1e-6 so that rounding can never put a
-//! neighbour pair two cells apart), so only the 3 × 3 block of cells around a
-//! particle is searched. On a periodic axis of period `L` the axis holds
-//! `floor(L / side)` cells and cell indices wrap; on an open axis the grid spans
-//! the particles' bounding box. `L >= 2 kappa max(h)` is required (else the
-//! minimum image would be ambiguous, [`NeighbourError::PeriodTooShort`]);
-//! periods giving only one or two cells are handled (the wrapped 3 × 3 block is
-//! de-duplicated).
+//! The gather's cells have a side of at least half the largest support radius
+//! `kappa * max(h)` (plus a relative safety margin of 1e-6 so that rounding can
+//! never put a neighbour pair three cells apart), so only the 5 × 5 block of
+//! cells around a particle is searched; the Morton order uses cells of the
+//! support (a reach of one cell, 3 × 3). On a periodic axis of period `L` the
+//! axis holds `floor(L / side)` cells and cell indices wrap; on an open axis
+//! the grid spans the particles' bounding box. `L >= 2 kappa max(h)` is
+//! required (else the minimum image would be ambiguous,
+//! [`NeighbourError::PeriodTooShort`]); periods giving fewer cells than the
+//! block are handled (the wrapped block is de-duplicated).
 //!
 //! The grid is capped at 2^21 cells per axis and at `max(8 n, 4096)` cells in
 //! all: a bounding box that would need more (a few particles far away from the
@@ -543,7 +544,7 @@ impl NeighbourSearch {
     }
 
     /// Pairs (a, b), a != b, with |min-image(x_a - x_b)| < kappa * (h[a] + h[b]) / 2 (strict <).
-    /// Cells have side >= kappa * max(h) (the kernel support), so only the 3x3 surrounding cells are searched;
+    /// Cells have side >= kappa * max(h) / 2 (half the kernel support), so only the 5x5 surrounding cells are searched;
     /// on periodic axes the number of cells is floor(L / side) and the cell index wraps (one or two cells are
     /// allowed; the period must be at least 2 * kappa * max(h), else PeriodTooShort).
     /// On non-periodic axes the grid spans the particles' bounding box.
