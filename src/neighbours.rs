@@ -447,8 +447,9 @@ fn prepare(
 ///
 /// Keep one instance alive across time steps: its buffers (and those of the
 /// [`NeighbourList`] passed to [`build`](Self::build)) only grow. Scratch memory
-/// is about 40 bytes per particle, 4 bytes per grid cell and 4 bytes per
-/// neighbour entry (rows are gathered per chunk of particles, then copied).
+/// is about 56 bytes per particle (20 of them the Morton sort's), 4 bytes per
+/// grid cell, and the rows of one wave of chunks (16 × 512 particles'
+/// entries), which are then copied into the list.
 #[derive(Default)]
 pub struct NeighbourSearch {
     /// Cell id of every particle.
