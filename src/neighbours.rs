@@ -447,7 +447,7 @@ fn prepare(
 ///
 /// Keep one instance alive across time steps: its buffers (and those of the
 /// [`NeighbourList`] passed to [`build`](Self::build)) only grow. Scratch memory
-/// is about 56 bytes per particle (20 of them the Morton sort's), 4 bytes per
+/// is about 52 bytes per particle (20 of them the Morton sort's), 4 bytes per
 /// grid cell, and the rows of one wave of chunks (16 × 512 particles'
 /// entries), which are then copied into the list.
 #[derive(Default)]
