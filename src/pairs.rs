@@ -25,8 +25,8 @@ pub struct Pairs {
     pub x: Vec<f64>,
     pub y: Vec<f64>,
     pub h: Vec<f64>,
-    /// The domain of the minimum image.
-    pub domain: Domain,
+    /// The domain of the minimum image (set with `period` by [`Pairs::set_domain`]).
+    domain: Domain,
     /// (L, L/2) per axis: the period and its half on a periodic axis, (0, ∞) on an open one.
     period: [(f64, f64); 2],
 }
@@ -48,6 +48,11 @@ impl Pairs {
         self.set_domain(*domain);
         let geo = Geometry { nl, x: &self.x, y: &self.y, h: &self.h, domain };
         geo.fill(0..n, &mut self.f, &mut self.w);
+    }
+
+    /// The domain of the minimum image.
+    pub fn domain(&self) -> Domain {
+        self.domain
     }
 
     /// Sets the domain of the minimum image (and its per-axis constants).

@@ -194,7 +194,7 @@ fn compact_list(
         mine.clear();
         mine.extend(rows.iter().map(|&a| all[a]));
     }
-    o.set_domain(pairs.domain);
+    o.set_domain(pairs.domain());
     out_nl.offsets.push(0);
     for &a in rows {
         for k in nl.offsets[a] as usize..nl.offsets[a + 1] as usize {
