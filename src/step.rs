@@ -88,6 +88,8 @@ pub struct Scratch {
     /// Quadratic total-Lagrangian gradient: R_a per particle, [g_ab, g_ba] per reference pair.
     qrows: Vec<[f64; 10]>,
     qweights: Vec<[f64; 4]>,
+    /// The PPE's row weights (`poisson::row_weights`).
+    weight: Vec<f64>,
     /// Volume fractions θ (density relaxation).
     theta: Vec<f64>,
     /// A fluid-shaped inlet's row shape at tⁿ (`OpenBoundaries::inlet_shape`).
@@ -563,11 +565,12 @@ impl Stepper {
                     }
                 }
             }
+            poisson::row_weights(&p.mass, &p.rho0, &mut s.weight);
             let problem = PressureProblem {
                 op: PoissonOperator { offsets: &nl.offsets, indices: &nl.indices, coeff: &s.coeff },
                 rhs: &s.rhs,
                 dirichlet: &s.dirichlet,
-                weight: &p.mass,
+                weight: &s.weight,
                 ids: Some(&p.id),
             };
             let stats = self.solver.solve(&problem, &mut p.p).map_err(|source| StepError::Pressure { step, source })?;
@@ -609,13 +612,13 @@ impl Stepper {
                 if c.p.fixed[a] != 0 || (tl && c.p.is_solid(a) && !coupled) {
                     [0.0, 0.0]
                 } else if tl && c.p.is_solid(a) {
-                    pressure_gradient::pressure_velocity(&c, None, (&c.p.mass, pr2), dt, a, row)
+                    pressure_gradient::pressure_velocity(&c, None, (&c.p.mass, pr2), (pr, rho_t), dt, a, row)
                 } else if c.p.is_solid(a) {
-                    pressure_gradient::pressure_velocity(&c, Some(lmat), (&c.p.mass, pr2), dt, a, row)
+                    pressure_gradient::pressure_velocity(&c, Some(lmat), (&c.p.mass, pr2), (pr, rho_t), dt, a, row)
                 } else if c.p.is_fluid(a) && difference {
                     pressure_gradient::pressure_velocity_difference(&c, &c.p.mass, pr, rho_t, dt, a, row)
                 } else if c.p.is_fluid(a) {
-                    pressure_gradient::pressure_velocity(&c, None, (&c.p.mass, pr2), dt, a, row)
+                    pressure_gradient::pressure_velocity(&c, None, (&c.p.mass, pr2), (pr, rho_t), dt, a, row)
                 } else {
                     [0.0, 0.0]
                 }

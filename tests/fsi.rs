@@ -147,6 +147,40 @@ fn fluid_solid_momentum_exchange_is_exact() {
     assert!(solid_m1 < 0.9 * solid_m0, "the fluid did not take momentum from the solid");
 }
 
+/// The same block ten times as dense as the water (ρ = 10 000, FSI2's flag):
+/// with eq. 25's P_a/ρ_a² + P_b/ρ_b² for the fluid–solid pairs and the PPE's
+/// 8 m_b/(ρ_a + ρ_b)², the water's pressure pushed the block ten times too
+/// hard and the run blew up at step 3. With the density-jump forms
+/// (pressure_gradient.rs, poisson.rs) it runs, momentum is still exchanged
+/// exactly, and the heavy block, with 6.7 times the light one's momentum,
+/// keeps more of it.
+#[test]
+fn heavy_block_in_water_is_stable_and_exchanges_momentum_exactly() {
+    let src = std::fs::read_to_string(Path::new(env!("CARGO_MANIFEST_DIR")).join("cases/elastic_block_in_water.toml"))
+        .unwrap();
+    let kept = |src: &str| {
+        let mut sim = load(src, "block");
+        let solid =
+            |p: &Particles| -> f64 { (0..p.len()).filter(|&i| p.is_solid(i)).map(|i| p.mass[i] * p.u[i]).sum() };
+        let (m0, s0) = (momentum(&sim.particles), solid(&sim.particles));
+        sim.advance_to(0.05, |_| {}).unwrap();
+        let m1 = momentum(&sim.particles);
+        let drift = (m1[0] - m0[0]).hypot(m1[1] - m0[1]) / m0[0].hypot(m0[1]);
+        (drift, solid(&sim.particles) / s0, sim.step)
+    };
+    let heavy = src.replace("density = 1500.0", "density = 10000.0");
+    assert_ne!(heavy, src);
+    let (drift, heavy_kept, steps) = kept(&heavy);
+    let (_, light_kept, _) = kept(&src);
+    eprintln!(
+        "heavy block: {steps} steps, momentum drift {drift:.2e}; kept {:.1} % of its x-momentum (light block {:.1} %)",
+        100.0 * heavy_kept,
+        100.0 * light_kept
+    );
+    assert!(drift < 1e-10, "total momentum drifted by {drift:e}");
+    assert!(heavy_kept > light_kept && heavy_kept < 1.0, "kept {heavy_kept} against {light_kept}");
+}
+
 /// The seed's case (`cases/pulsatile_channel.toml`: flexible walls, G =
 /// 1.5 MPa, dt = 1.22e-6 s from the wall's elastic waves) through its first
 /// 205 steps (0.25 ms). Before the traction-free faces (P = 0 rows on the

@@ -50,7 +50,8 @@ pub struct PressureProblem<'a> {
     pub rhs: &'a [f64],
     /// Rows held at P = 0.
     pub dirichlet: &'a [bool],
-    /// Row weights m_a: row a times m_a is symmetric in (a, b); also the weights
+    /// Row weights w_a (the masses m_a, rescaled for particles of another reference
+    /// density: `poisson::row_weights`): row a times w_a is symmetric in (a, b); also the weights
     /// of the range projection when no Dirichlet row exists.
     pub weight: &'a [f64],
     /// A stable identity per row (the particle id), distinct across rows;

@@ -348,7 +348,7 @@ impl SubSteps {
                 let a = g[j];
                 if coupled && substepped(p, a) {
                     let row = nl.offsets[a] as usize..nl.offsets[a + 1] as usize;
-                    *o = pressure_gradient::pressure_velocity(&ctx, None, (&p.mass, pr2), 1.0, a, row);
+                    *o = pressure_gradient::pressure_velocity(&ctx, None, (&p.mass, pr2), (&p.p, &p.rho), 1.0, a, row);
                 }
             });
         }

@@ -19,6 +19,17 @@
 //! is large (CFD2's 2.5 m: kPa), and this is what the level's step-to-step
 //! oscillation there fed on (README, Turek–Hron). The pair terms are then
 //! not antisymmetric: momentum is conserved only to the discretisation error.
+//!
+//! Pairs with a solid partner (fluid–solid and solid–solid, whichever form
+//! the fluid uses otherwise) take the density-jump form
+//!
+//! û_a = −Δt Σ_b m_b (P_a + P_b)/(ρ̃_a ρ̃_b) ∇_a W_ab
+//!
+//! (Colagrossi & Landrini 2003, J. Comput. Phys. 191:448, eq. 2.10), still
+//! antisymmetric. Eq. 25's P_b/ρ̃_b² gives a solid particle the fluid
+//! neighbour's pressure divided by the fluid's density instead of its own:
+//! for FSI2's flag, ten times as dense as the fluid, ten times the push, and
+//! the run blew up within 10 steps. The two forms are the same when ρ̃_a = ρ̃_b.
 
 use super::Ctx;
 use super::elastic_stress::corrected;
@@ -30,18 +41,22 @@ pub fn pressure_over_rho2(pressure: &[f64], rho_t: &[f64], out: &mut Vec<f64>) {
     out.extend(pressure.iter().zip(rho_t).map(|(p, r)| p / (r * r)));
 }
 
-/// û of particle `a` (m/s), with the masses `mass` of the pair terms and
-/// `pr2` = P/ρ̃² of the provisional densities (`pressure_over_rho2`).
+/// û of particle `a` (m/s), with the masses `mass` of the pair terms,
+/// `pr2` = P/ρ̃² of the provisional densities (`pressure_over_rho2`), and the
+/// pressures and densities themselves for the pairs with a solid partner,
+/// which take the density-jump form (module docs).
 pub fn pressure_velocity(
     c: &Ctx,
     lmat: Option<&[[f64; 4]]>,
     (mass, pr2): (&[f64], &[f64]),
+    (pressure, rho_t): (&[f64], &[f64]),
     dt: f64,
     a: usize,
     row: std::ops::Range<usize>,
 ) -> [f64; 2] {
     let p = c.p;
     let pa = pr2[a];
+    let solid_a = p.is_solid(a);
     let (mut sx, mut sy) = (0.0, 0.0);
     let xa = c.pairs.pos(a);
     for k in row {
@@ -51,13 +66,21 @@ pub fn pressure_velocity(
         }
         let (dx, dy) = c.pairs.sep_from(xa, b);
         let (wx, wy) = (c.pairs.f[k] * dx, c.pairs.f[k] * dy);
-        let pb = pr2[b];
         let ((gax, gay), (gbx, gby)) = match lmat {
             Some(l) => (corrected(&l[a], wx, wy), corrected(&l[b], wx, wy)),
             None => ((wx, wy), (wx, wy)),
         };
-        sx += mass[b] * (pa * gax + pb * gbx);
-        sy += mass[b] * (pa * gay + pb * gby);
+        if solid_a || p.is_solid(b) {
+            // Colagrossi & Landrini (2003) eq. 2.10's m_b (P_a + P_b)/(ρ_a ρ_b).
+            let q = mass[b] / (rho_t[a] * rho_t[b]);
+            let (pa, pb) = (pressure[a], pressure[b]);
+            sx += q * (pa * gax + pb * gbx);
+            sy += q * (pa * gay + pb * gby);
+        } else {
+            let pb = pr2[b];
+            sx += mass[b] * (pa * gax + pb * gbx);
+            sy += mass[b] * (pa * gay + pb * gby);
+        }
     }
     [-dt * sx, -dt * sy]
 }
@@ -135,7 +158,7 @@ mod tests {
                 if difference {
                     pressure_velocity_difference(&c, &p.mass, pressure, &p.rho, 1.0, a, row)
                 } else {
-                    pressure_velocity(&c, None, (&p.mass, &pr2), 1.0, a, row)
+                    pressure_velocity(&c, None, (&p.mass, &pr2), (pressure, &p.rho), 1.0, a, row)
                 }
             })
             .collect()
