@@ -36,6 +36,8 @@ fn the_shipped_cases_are_valid() {
         "pulsatile_channel",
         "pulsatile_channel_soft",
         "turek_hron_cfd2",
+        "turek_hron_fsi2",
+        "turek_hron_fsi3",
     ] {
         let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join(format!("cases/{f}.toml"));
         Simulation::from_file(&path).unwrap_or_else(|e| panic!("{f}: {e}"));
@@ -99,6 +101,22 @@ fn overlapping_blocks() {
     assert!(e.contains("overlaps"), "{e}");
     assert!(e.contains("wall[0]") && e.contains("fluid[0]"), "{e}");
     assert!(e.contains(&format!("bad.toml:{}", line_of(&src, "y = [-5.0e-5, 2.5e-5]") - 1)), "{e}");
+}
+
+/// A solid may overlap a wall with a shape (the flag clamped in its
+/// cylinder, which leaves the solid's points out), not a plain wall.
+#[test]
+fn a_solid_may_overlap_only_a_shaped_wall() {
+    let fsi = include_str!("../cases/turek_hron_fsi3.toml");
+    Simulation::new(sphfsi::case::parse(fsi, "fsi.toml").unwrap(), "fsi.toml", fsi).unwrap();
+    // A plain wall block across the flag is an error.
+    let flag = "[[solid]]\nname = \"flag\"";
+    let clip = "[[wall]]\nname = \"clip\"\nmaterial = \"fluid\"\nx = [0.3, 0.35]\ny = [0.19, 0.21]\n\n";
+    let src = fsi.replacen(flag, &format!("{clip}{flag}"), 1);
+    assert_ne!(src, fsi);
+    let e = error_of(&src);
+    assert!(e.contains("solid[0] `flag` overlaps wall[3] `clip`"), "{e}");
+    assert!(e.contains("particles of two blocks would coincide"), "{e}");
 }
 
 #[test]

@@ -1,11 +1,17 @@
 //! Turek & Hron (2006) CFD2 (`cases/turek_hron_cfd2.toml`): a cylinder with a
-//! flag, one rigid `[[wall]]` given as the union of a circle and a polygon.
+//! flag, one rigid `[[wall]]` given as the union of a circle and a polygon;
+//! FSI2 and FSI3 (`cases/turek_hron_fsi{2,3}.toml`): the flag an elastic
+//! `[[solid]]` clamped inside the cylinder.
 
 use sphfsi::Simulation;
 use sphfsi::particles::Kind;
 
 fn shipped() -> Simulation {
-    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("cases/turek_hron_cfd2.toml");
+    case("turek_hron_cfd2")
+}
+
+fn case(name: &str) -> Simulation {
+    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join(format!("cases/{name}.toml"));
     Simulation::from_file(&path).unwrap()
 }
 
@@ -98,4 +104,128 @@ fn cfd2_drag_and_lift_within_5_percent() {
     );
     assert!((drag / 136.7 - 1.0).abs() < 0.05, "drag {drag}");
     assert!((lift / 10.53 - 1.0).abs() < 0.05, "lift {lift}");
+}
+
+/// The FSI cases: the flag's solid takes the lattice points of its rectangle
+/// [0.2, 0.6] x [0.19, 0.21], the part inside the circle clamped; the
+/// cylinder's wall keeps the rest of the circle; no fluid lies inside either,
+/// and every lattice point of the channel is taken exactly once.
+#[test]
+fn the_elastic_flag_is_clamped_inside_the_cylinder() {
+    for name in ["turek_hron_fsi2", "turek_hron_fsi3"] {
+        let sim = case(name);
+        let p = &sim.particles;
+        let in_circle = |x: f64, y: f64| (x - 0.2f64).hypot(y - 0.2) <= 0.05;
+        let in_flag = |x: f64, y: f64| x > 0.2 && x < 0.6 && y > 0.19 && y < 0.21;
+        let (mut solid, mut clamped, mut cylinder, mut fluid) = (0, 0, 0, 0);
+        let cyl_block = (sim.case.fluid.len() + 2) as u32;
+        for i in 0..p.len() {
+            let (x, y) = (p.x[i], p.y[i]);
+            match p.kind_of(i) {
+                Kind::Solid => {
+                    solid += 1;
+                    assert!(in_flag(x, y), "{name}: solid id {} at ({x}, {y})", p.id[i]);
+                    // Clamped exactly where the flag is inside the cylinder.
+                    assert_eq!(p.fixed[i] != 0, in_circle(x, y), "{name}: solid at ({x}, {y})");
+                    clamped += usize::from(p.fixed[i] != 0);
+                    let (nx, ny) = (p.wall_nx[i], p.wall_ny[i]);
+                    if x > 0.26 && x < 0.59 {
+                        assert_eq!([nx, ny], [0.0, if y > 0.2 { 1.0 } else { -1.0 }], "{name}: ({x}, {y})");
+                        assert!((p.wall_depth[i] - (0.01 - (y - 0.2).abs())).abs() < 1e-12);
+                    }
+                }
+                Kind::Wall if p.block[i] == cyl_block => {
+                    cylinder += 1;
+                    assert!(in_circle(x, y) && !in_flag(x, y), "{name}: cylinder wall at ({x}, {y})");
+                }
+                Kind::Fluid => {
+                    fluid += 1;
+                    assert!(!in_circle(x, y) && !in_flag(x, y), "{name}: fluid at ({x}, {y})");
+                }
+                _ => {}
+            }
+        }
+        let dx = 0.005;
+        let mut circle_points = 0;
+        for j in 0..20 {
+            for i in 0..20 {
+                let (x, y) = (0.15 + (i as f64 + 0.5) * dx, 0.15 + (j as f64 + 0.5) * dx);
+                circle_points += usize::from(in_circle(x, y));
+            }
+        }
+        assert_eq!(solid, 80 * 4, "{name}");
+        assert_eq!(clamped, 10 * 4, "{name}: the root x < 0.25 m");
+        assert_eq!(cylinder, circle_points - clamped, "{name}");
+        assert_eq!(fluid, 500 * 82 - circle_points - (solid - clamped), "{name}");
+    }
+}
+
+/// Point A's y-displacement over a run: the mean of the two tip particles
+/// beside A (the case's tracers `A_lower` and `A_upper`), sampled every step.
+fn tip_series(sim: &mut Simulation, t_end: f64) -> Vec<(f64, f64)> {
+    let ids: Vec<usize> = ["A_lower", "A_upper"]
+        .iter()
+        .map(|n| {
+            let at = sim.case.tracer.iter().find(|t| t.name == *n).unwrap().at;
+            let id = sphfsi::probes::tracer_id(&sim.particles, at).unwrap();
+            (0..sim.particles.len()).find(|&i| sim.particles.id[i] == id).unwrap()
+        })
+        .collect();
+    assert!(ids.iter().all(|&i| sim.particles.is_solid(i)));
+    let ids: Vec<u32> = ids.iter().map(|&i| sim.particles.id[i]).collect();
+    let mut out = vec![];
+    sim.advance_to(t_end, |s| {
+        let p = &s.particles;
+        let mut d = 0.0;
+        for i in 0..p.len() {
+            if ids.contains(&p.id[i]) {
+                d += 0.5 * (p.y[i] - p.y0[i]);
+            }
+        }
+        out.push((s.t, d));
+    })
+    .unwrap();
+    out
+}
+
+/// (mean, amplitude) as (max + min)/2, (max − min)/2 over the window, the
+/// benchmark's convention, and the frequency from the upward crossings of the
+/// mean (linearly interpolated), with the number of whole periods.
+fn oscillation(series: &[(f64, f64)]) -> (f64, f64, f64, usize) {
+    let max = series.iter().map(|s| s.1).fold(f64::NEG_INFINITY, f64::max);
+    let min = series.iter().map(|s| s.1).fold(f64::INFINITY, f64::min);
+    let mean = 0.5 * (max + min);
+    let mut ups = vec![];
+    for w in series.windows(2) {
+        let ((t0, y0), (t1, y1)) = (w[0], w[1]);
+        if y0 < mean && y1 >= mean {
+            ups.push(t0 + (mean - y0) / (y1 - y0) * (t1 - t0));
+        }
+    }
+    let periods = ups.len().saturating_sub(1);
+    let freq = if periods > 0 { periods as f64 / (ups[periods] - ups[0]) } else { f64::NAN };
+    (mean, 0.5 * (max - min), freq, periods)
+}
+
+/// The full FSI3 run (≈ 1.5 h on 2 cores; `cargo test --release --test
+/// turek_hron -- --ignored fsi3`): over t ≥ 4 s, point A's y-displacement
+/// amplitude and frequency within 10 % of Featflow's 34.90e-3 m and 5.46 Hz
+/// (issue 8), over at least 5 periods.
+#[test]
+#[ignore]
+fn fsi3_tip_amplitude_and_frequency_within_10_percent() {
+    let mut sim = case("turek_hron_fsi3");
+    let t_end = sim.case.time.t_end;
+    let series = tip_series(&mut sim, t_end);
+    let window: Vec<(f64, f64)> = series.into_iter().filter(|s| s.0 >= 4.0).collect();
+    let (mean, amp, freq, periods) = oscillation(&window);
+    eprintln!(
+        "FSI3 u_y(A) over t >= 4 s: mean {mean:.4e} m, amplitude {amp:.4e} m ({:+.2} %), {freq:.4} Hz ({:+.2} %), \
+         {periods} periods",
+        100.0 * (amp / 34.90e-3 - 1.0),
+        100.0 * (freq / 5.46 - 1.0)
+    );
+    assert!(periods >= 5, "{periods} periods");
+    assert!((amp / 34.90e-3 - 1.0).abs() < 0.10, "amplitude {amp}");
+    assert!((freq / 5.46 - 1.0).abs() < 0.10, "frequency {freq}");
 }

@@ -3,6 +3,7 @@
 
 Usage:
     python3 tools/tip_stats.py RUN/tracer_A.csv --column disp_y [--t-start 0.5]
+                               [--average-with RUN/tracer_B.csv]
                                [--ref-mean=-63.607e-3 --ref-amp=65.160e-3 --ref-freq=1.0995]
 
 Reads a tracer CSV written by `sphfsi run` (columns t, x, y, disp_x, disp_y, ...).
@@ -10,6 +11,11 @@ Over t >= t-start, the mean and amplitude are (max + min)/2 and (max - min)/2
 of the signal, the convention of the Turek-Hron benchmark tables; the
 frequency is from the mean spacing of successive maxima (and of minima), with
 each extremum located by a parabola through the three samples around it.
+With --average-with, the signal is the mean of the two tracers' columns (the
+Turek-Hron point A between the two tip particles of an even number of
+layers); both files must have the same times. The half-amplitude of each
+cycle (from a maximum to the next minimum) is listed too, to show whether
+the oscillation is periodic over the window.
 Standard library only.
 """
 import argparse
@@ -35,6 +41,7 @@ def main():
     ap.add_argument("csv")
     ap.add_argument("--column", default="disp_y")
     ap.add_argument("--t-start", type=float, default=0.0)
+    ap.add_argument("--average-with", metavar="CSV")
     ap.add_argument("--ref-mean", type=float)
     ap.add_argument("--ref-amp", type=float)
     ap.add_argument("--ref-freq", type=float)
@@ -47,6 +54,19 @@ def main():
         sys.exit(f"{a.csv}: no column `{a.column}` (has: {', '.join(rows[0].keys()) if rows else 'nothing'})")
     t = [float(r["t"]) for r in rows if float(r["t"]) >= a.t_start]
     y = [float(r[a.column]) for r in rows if float(r["t"]) >= a.t_start]
+    if a.average_with:
+        try:
+            other = list(csv.DictReader(open(a.average_with)))
+        except OSError as e:
+            sys.exit(f"{a.average_with}: {e}")
+        if not other or a.column not in other[0]:
+            sys.exit(f"{a.average_with}: no column `{a.column}`")
+        t2 = [float(r["t"]) for r in other if float(r["t"]) >= a.t_start]
+        y2 = [float(r[a.column]) for r in other if float(r["t"]) >= a.t_start]
+        n = min(len(t), len(t2))
+        if any(abs(t[i] - t2[i]) > 1e-12 * max(1.0, abs(t[i])) for i in range(n)):
+            sys.exit(f"{a.csv} and {a.average_with}: the sample times differ")
+        t, y = t[:n], [0.5 * (y[i] + y2[i]) for i in range(n)]
     if len(t) < 5:
         sys.exit(f"{a.csv}: fewer than 5 samples after t = {a.t_start}")
     hi, lo = extrema(t, y, 1.0), extrema(t, y, -1.0)
@@ -58,7 +78,16 @@ def main():
         if len(ex) >= 2:
             periods.append((ex[-1][0] - ex[0][0]) / (len(ex) - 1))
     freq = 1.0 / (sum(periods) / len(periods)) if periods else float("nan")
-    print(f"{a.csv}: {a.column} over t >= {a.t_start} s ({len(hi)} maxima, {len(lo)} minima)")
+    what = f"{a.csv}" + (f" and {a.average_with} (mean)" if a.average_with else "")
+    print(f"{what}: {a.column} over {t[0]} <= t <= {t[-1]} s ({len(hi)} maxima, {len(lo)} minima)")
+    cycles = []
+    for tm, vm in hi:
+        nxt = [(tl, vl) for tl, vl in lo if tl > tm]
+        if nxt:
+            cycles.append((tm, 0.5 * (vm - nxt[0][1])))
+    if cycles:
+        print("  per cycle (t of the maximum, half of max - next min): "
+              + ", ".join(f"{tm:.3f} {v:.4e}" for tm, v in cycles))
     for name, val, ref in (("mean", mean, a.ref_mean), ("amplitude", amp, a.ref_amp), ("frequency", freq, a.ref_freq)):
         line = f"  {name:9s} {val: .6e}"
         if ref is not None:

@@ -269,6 +269,15 @@ pub fn particles(case: &CaseFile) -> Result<Particles, WallNormalError> {
             }
         }
     }
+    let in_solid = |x: f64, y: f64| {
+        case.solid.iter().any(|b| {
+            x > b.x[0]
+                && x < b.x[1]
+                && y > b.y[0]
+                && y < b.y[1]
+                && b.circle.is_none_or(|c| super::shapes::in_circle(c, x, y))
+        })
+    };
     for (wi, w) in case.wall.iter().enumerate() {
         let m = &case.materials[&w.material];
         let faces = match w.normal {
@@ -289,7 +298,9 @@ pub fn particles(case: &CaseFile) -> Result<Particles, WallNormalError> {
         if faces.is_empty() && shape.is_none() {
             return Err(WallNormalError { index: wi, name: w.name.clone() });
         }
-        let keep = |x: f64, y: f64| shape.is_none_or(|s| s.contains(x, y));
+        // A solid block takes the place of the wall it overlaps: the root of an
+        // elastic flag clamped inside its rigid cylinder (turek_hron_fsi2.toml).
+        let keep = |x: f64, y: f64| shape.is_none_or(|s| s.contains(x, y)) && !in_solid(x, y);
         for (x, y) in lattice(w.x, w.y, dx).filter(|&(x, y)| keep(x, y)) {
             let i = add(&mut p, x, y, m, Kind::Wall, mat_index(&w.material), (nf + wi) as u32);
             p.u[i] = w.velocity[0];

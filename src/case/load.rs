@@ -255,12 +255,16 @@ impl Validator<'_> {
             }
         }
         let mut rects: Vec<(String, Loc, [f64; 2], [f64; 2])> = Vec::new();
-        // Per rect: a fluid block, a circle (wall or solid), or another block.
-        // A circle may sit inside a fluid block, which leaves it out.
+        // Per rect: a fluid block, a wall with a shape, a solid (a disc or a
+        // rectangle), or another block. A shape or a disc may sit inside a
+        // fluid block, which leaves it out; a solid may overlap a wall with a
+        // shape, which leaves it out (a flag clamped in its cylinder).
         #[derive(PartialEq, Clone, Copy)]
         enum Role {
             Fluid,
-            Circle,
+            WallShape,
+            SolidDisc,
+            Solid,
             Other,
         }
         let mut roles: Vec<Role> = Vec::new();
@@ -328,7 +332,7 @@ impl Validator<'_> {
                 ));
             }
             rects.push((format!("wall[{i}] `{}`", w.name), loc, w.x, w.y));
-            roles.push(if w.shape().is_some() { Role::Circle } else { Role::Other });
+            roles.push(if w.shape().is_some() { Role::WallShape } else { Role::Other });
         }
         for (i, b) in case.solid.iter().enumerate() {
             let loc = Loc { table: "solid", index: Some(i) };
@@ -362,7 +366,7 @@ impl Validator<'_> {
                 self.circle_in_block(loc, c, b.x, b.y, sdx)?;
             }
             rects.push((format!("solid[{i}] `{}`", b.name), loc, b.x, b.y));
-            roles.push(if b.circle.is_some() { Role::Circle } else { Role::Other });
+            roles.push(if b.circle.is_some() { Role::SolidDisc } else { Role::Solid });
         }
         let need = kernel::SUPPORT * h;
         let buffers = [
@@ -489,7 +493,11 @@ impl Validator<'_> {
         for i in 0..rects.len() {
             for j in 0..i {
                 let pair = [roles[i], roles[j]];
-                if pair.contains(&Role::Fluid) && pair.contains(&Role::Circle) {
+                let carved =
+                    pair.contains(&Role::Fluid) && (pair.contains(&Role::WallShape) || pair.contains(&Role::SolidDisc));
+                let clamped =
+                    pair.contains(&Role::WallShape) && (pair.contains(&Role::Solid) || pair.contains(&Role::SolidDisc));
+                if carved || clamped {
                     continue;
                 }
                 let (a, b) = (&rects[i], &rects[j]);

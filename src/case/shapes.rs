@@ -24,7 +24,7 @@ pub fn in_polygon(poly: &[[f64; 2]], x: f64, y: f64) -> bool {
     inside
 }
 
-fn in_circle([xc, yc, r]: [f64; 3], x: f64, y: f64) -> bool {
+pub(super) fn in_circle([xc, yc, r]: [f64; 3], x: f64, y: f64) -> bool {
     (x - xc).hypot(y - yc) <= r
 }
 
