@@ -6,7 +6,10 @@ Usage:
                                [--average-with RUN/tracer_B.csv]
                                [--ref-mean=-63.607e-3 --ref-amp=65.160e-3 --ref-freq=1.0995]
 
-Reads a tracer CSV written by `sphfsi run` (columns t, x, y, disp_x, disp_y, ...).
+Reads a tracer CSV written by `sphfsi run` (columns t, x, y, disp_x, disp_y, ...),
+or any CSV with a `t` column (forces.csv); `--column a+b+c` takes the sum of
+columns (the drag on cylinder + flag: cylinder_fx_surface_pressure+
+cylinder_fx_viscous+flag_fx_total).
 Over t >= t-start, the mean and amplitude are (max + min)/2 and (max - min)/2
 of the signal, the convention of the Turek-Hron benchmark tables; the
 frequency is from the mean spacing of successive maxima (and of minima), with
@@ -50,19 +53,22 @@ def main():
         rows = list(csv.DictReader(open(a.csv)))
     except OSError as e:
         sys.exit(f"{a.csv}: {e}")
-    if not rows or a.column not in rows[0]:
-        sys.exit(f"{a.csv}: no column `{a.column}` (has: {', '.join(rows[0].keys()) if rows else 'nothing'})")
+    names = a.column.split("+")
+    for name in names:
+        if not rows or name not in rows[0]:
+            sys.exit(f"{a.csv}: no column `{name}` (has: {', '.join(rows[0].keys()) if rows else 'nothing'})")
     t = [float(r["t"]) for r in rows if float(r["t"]) >= a.t_start]
-    y = [float(r[a.column]) for r in rows if float(r["t"]) >= a.t_start]
+    y = [sum(float(r[n]) for n in names) for r in rows if float(r["t"]) >= a.t_start]
     if a.average_with:
         try:
             other = list(csv.DictReader(open(a.average_with)))
         except OSError as e:
             sys.exit(f"{a.average_with}: {e}")
-        if not other or a.column not in other[0]:
-            sys.exit(f"{a.average_with}: no column `{a.column}`")
+        for name in names:
+            if not other or name not in other[0]:
+                sys.exit(f"{a.average_with}: no column `{name}`")
         t2 = [float(r["t"]) for r in other if float(r["t"]) >= a.t_start]
-        y2 = [float(r[a.column]) for r in other if float(r["t"]) >= a.t_start]
+        y2 = [sum(float(r[n]) for n in names) for r in other if float(r["t"]) >= a.t_start]
         n = min(len(t), len(t2))
         if any(abs(t[i] - t2[i]) > 1e-12 * max(1.0, abs(t[i])) for i in range(n)):
             sys.exit(f"{a.csv} and {a.average_with}: the sample times differ")
