@@ -25,7 +25,11 @@ pub type Pieces = Vec<([f64; 2], [f64; 2])>;
 
 /// (point, n ds) of the boundary pieces of each body of
 /// `bodies` (`forces::body_blocks`); None for a body with a block that is not
-/// a fixed wall with a shape (a solid, a moving wall, a plain rectangle).
+/// a fixed wall with a shape (a solid, a moving wall, a plain rectangle), or
+/// whose shape a solid overlaps: where a flag is clamped into a cylinder the
+/// circle's arc across the flag's root has no fluid on it, and the fit's
+/// pressure there (the channel's level, kPa) times its 0.02 m gave FSI3's
+/// cylinder 600 N/m of drag that is not there.
 pub fn body_samples(case: &CaseFile, bodies: &[(String, Vec<u32>)]) -> Vec<Option<Pieces>> {
     let nf = case.fluid.len() as u32;
     let spacing = 0.5 * case.particles.dx;
@@ -36,6 +40,12 @@ pub fn body_samples(case: &CaseFile, bodies: &[(String, Vec<u32>)]) -> Vec<Optio
             for &b in ids {
                 let wall = case.wall.get(b.checked_sub(nf)? as usize)?;
                 if wall.velocity != [0.0, 0.0] {
+                    return None;
+                }
+                let overlapped = case.solid.iter().any(|b| {
+                    wall.x[1].min(b.x[1]) > wall.x[0].max(b.x[0]) && wall.y[1].min(b.y[1]) > wall.y[0].max(b.y[0])
+                });
+                if overlapped {
                     return None;
                 }
                 all.extend(wall.shape()?.boundary_pieces(spacing));

@@ -160,6 +160,21 @@ fn the_elastic_flag_is_clamped_inside_the_cylinder() {
     }
 }
 
+/// The surface integral is left out (NaN) for a wall a solid overlaps: the
+/// FSI cylinder's arc across the flag's root has no fluid on it. CFD2's
+/// rigid body keeps it.
+#[test]
+fn no_surface_integral_where_a_flag_is_clamped_into_the_cylinder() {
+    for (name, has) in [("turek_hron_cfd2", true), ("turek_hron_fsi3", false)] {
+        let sim = case(name);
+        let bodies = sphfsi::forces::body_blocks(&sim.case);
+        let pieces = sphfsi::surface_pressure::body_samples(&sim.case, &bodies);
+        assert_eq!(pieces[0].is_some(), has, "{name}: body `{}`", bodies[0].0);
+        let f = sphfsi::surface_pressure::surface_pressure(&sim, &pieces);
+        assert_eq!(f[0][0].is_finite(), has, "{name}");
+    }
+}
+
 /// Point A's y-displacement over a run: the mean of the two tip particles
 /// beside A (the case's tracers `A_lower` and `A_upper`), sampled every step.
 fn tip_series(sim: &mut Simulation, t_end: f64) -> Vec<(f64, f64)> {
@@ -207,25 +222,42 @@ fn oscillation(series: &[(f64, f64)]) -> (f64, f64, f64, usize) {
     (mean, 0.5 * (max - min), freq, periods)
 }
 
-/// The full FSI3 run (≈ 1.5 h on 2 cores; `cargo test --release --test
-/// turek_hron -- --ignored fsi3`): over t ≥ 4 s, point A's y-displacement
-/// amplitude and frequency within 10 % of Featflow's 34.90e-3 m and 5.46 Hz
-/// (issue 8), over at least 5 periods.
+/// The full FSI3 run (`cargo test --release --test turek_hron -- --ignored
+/// fsi3`; ≈ 1 h on 2 cores): point A's y-displacement over t ≥ 2.9 s, once
+/// the oscillation that starts at t ≈ 1.7 s has settled, within 10 % of
+/// Featflow's amplitude 34.90e-3 m and 5.46 Hz (issue 8), over at least 5
+/// periods. See the case header for the run's figures.
 #[test]
 #[ignore]
 fn fsi3_tip_amplitude_and_frequency_within_10_percent() {
-    let mut sim = case("turek_hron_fsi3");
+    tip_within_10_percent("turek_hron_fsi3", 2.9, 34.90e-3, 5.46);
+}
+
+/// The full FSI2 run (`cargo test --release --test turek_hron -- --ignored
+/// fsi2`; ≈ 2 h on 2 cores): point A's y-displacement over t ≥ 7 s, once
+/// the oscillation that starts at t ≈ 3 s has grown to its size, within
+/// 10 % of the reference amplitude 80.6e-3 m and 2.0 Hz (Turek & Hron 2006
+/// as quoted in turek_hron2006_reference_values.csv; Featflow's series gives
+/// 81.66e-3 m at 1.9306 Hz), over at least 5 periods.
+#[test]
+#[ignore]
+fn fsi2_tip_amplitude_and_frequency_within_10_percent() {
+    tip_within_10_percent("turek_hron_fsi2", 7.0, 80.6e-3, 2.0);
+}
+
+fn tip_within_10_percent(name: &str, t_from: f64, ref_amp: f64, ref_freq: f64) {
+    let mut sim = case(name);
     let t_end = sim.case.time.t_end;
     let series = tip_series(&mut sim, t_end);
-    let window: Vec<(f64, f64)> = series.into_iter().filter(|s| s.0 >= 4.0).collect();
+    let window: Vec<(f64, f64)> = series.into_iter().filter(|s| s.0 >= t_from).collect();
     let (mean, amp, freq, periods) = oscillation(&window);
     eprintln!(
-        "FSI3 u_y(A) over t >= 4 s: mean {mean:.4e} m, amplitude {amp:.4e} m ({:+.2} %), {freq:.4} Hz ({:+.2} %), \
-         {periods} periods",
-        100.0 * (amp / 34.90e-3 - 1.0),
-        100.0 * (freq / 5.46 - 1.0)
+        "{name} u_y(A) over {t_from} <= t <= {t_end} s: mean {mean:.4e} m, amplitude {amp:.4e} m ({:+.2} %), \
+         {freq:.4} Hz ({:+.2} %), {periods} periods",
+        100.0 * (amp / ref_amp - 1.0),
+        100.0 * (freq / ref_freq - 1.0)
     );
     assert!(periods >= 5, "{periods} periods");
-    assert!((amp / 34.90e-3 - 1.0).abs() < 0.10, "amplitude {amp}");
-    assert!((freq / 5.46 - 1.0).abs() < 0.10, "frequency {freq}");
+    assert!((amp / ref_amp - 1.0).abs() < 0.10, "amplitude {amp}");
+    assert!((freq / ref_freq - 1.0).abs() < 0.10, "frequency {freq}");
 }
