@@ -242,6 +242,17 @@ fn inspect(path: &std::path::Path) -> ExitCode {
                 fluid,
                 kinds.len() - fluid
             );
+            let range = |name: &str| {
+                let v = s.f64_array(name).unwrap_or(&[]);
+                let lo = v.iter().copied().fold(f64::INFINITY, f64::min);
+                let hi = v.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+                (lo, hi)
+            };
+            let ((x0, x1), (y0, y1)) = (range("x"), range("y"));
+            let (h0, h1) = range("h");
+            println!(
+                "  particles span x [{x0:.6e}, {x1:.6e}] m, y [{y0:.6e}, {y1:.6e}] m; h in [{h0:.6e}, {h1:.6e}] m"
+            );
             println!("  valid: checksum and archive verified");
             ExitCode::SUCCESS
         }

@@ -114,6 +114,13 @@ struct Reference {
     nl: NeighbourList,
     pairs: Pairs,
     valid: bool,
+    /// The solids' indices and reference positions X, h: the search runs over
+    /// the solids alone (`compact`, then spread to the full-length `nl`).
+    solids: Vec<u32>,
+    xs: Vec<f64>,
+    ys: Vec<f64>,
+    hs: Vec<f64>,
+    compact: NeighbourList,
 }
 
 /// What one step reports.
@@ -255,9 +262,20 @@ impl Stepper {
         if tl && (!self.reference.valid || self.reference.nl.len() != n) {
             let _g = tracing::info_span!("neighbours").entered();
             let r = &mut self.reference;
+            // Only solid–solid pairs of one body are read from this list
+            // (`same_body`). A search over every particle's X also met the
+            // inlet's recycled fluid, whose X is its entry point, shared by
+            // thousands: FSI3 at t = 3.4 s spent 0.87 s and 6.9 GB in it.
+            r.solids.clear();
+            r.solids.extend((0..n).filter(|&i| p.is_solid(i)).map(|i| i as u32));
+            for (v, src) in [(&mut r.xs, &p.x0), (&mut r.ys, &p.y0), (&mut r.hs, &p.h)] {
+                v.clear();
+                v.extend(r.solids.iter().map(|&i| src[i as usize]));
+            }
             r.search
-                .build(&p.x0, &p.y0, &p.h, kernel::SUPPORT, &domain, &mut r.nl)
+                .build(&r.xs, &r.ys, &r.hs, kernel::SUPPORT, &domain, &mut r.compact)
                 .map_err(|source| StepError::Neighbours { step, source })?;
+            spread_rows(&r.compact, &r.solids, n, &mut r.nl);
             r.pairs.compute(&r.nl, &p.x0, &p.y0, &p.h, &domain);
             self.s.bmat.resize(n, [1.0, 0.0, 0.0, 1.0]);
             let c0 = Ctx { p, nl: &r.nl, pairs: &r.pairs };
@@ -701,5 +719,39 @@ impl Stepper {
         }
         periodic::wrap_positions(&domain, &mut p.x, &mut p.y);
         Ok(StepReport { dt, pressure: stats, pairs: self.nl.indices.len() })
+    }
+}
+
+/// The full-length list (n rows, empty for the particles not in `members`)
+/// of a list over `members` (ascending particle indices): rows stay
+/// ascending, since the map from compact to particle index is increasing.
+fn spread_rows(compact: &NeighbourList, members: &[u32], n: usize, out: &mut NeighbourList) {
+    out.offsets.clear();
+    out.offsets.reserve(n + 1);
+    out.offsets.push(0);
+    out.indices.clear();
+    let mut next = members.iter().enumerate().peekable();
+    for a in 0..n {
+        if let Some((c, _)) = next.next_if(|&(_, &m)| m as usize == a) {
+            out.indices.extend(compact.neighbours(c).iter().map(|&j| members[j as usize]));
+        }
+        out.offsets.push(out.indices.len() as u32);
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The solids' list spread to every particle: the members' rows with
+    /// their particle indices, ascending; empty rows for the others.
+    #[test]
+    fn spread_rows_maps_the_members_back_in_order() {
+        // Members 1, 3, 4 of 6 particles; compact rows 0: {1, 2}, 1: {0}, 2: {0}.
+        let compact = NeighbourList { offsets: vec![0, 2, 3, 4], indices: vec![1, 2, 0, 0] };
+        let mut out = NeighbourList::default();
+        spread_rows(&compact, &[1, 3, 4], 6, &mut out);
+        let rows: Vec<&[u32]> = (0..6).map(|a| out.neighbours(a)).collect();
+        assert_eq!(rows, vec![&[][..], &[3, 4], &[], &[1], &[1], &[]]);
     }
 }
