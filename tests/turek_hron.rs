@@ -226,7 +226,9 @@ fn oscillation(series: &[(f64, f64)]) -> (f64, f64, f64, usize) {
 /// fsi3`; ≈ 1 h on 2 cores): point A's y-displacement over t ≥ 2.9 s, once
 /// the oscillation that starts at t ≈ 1.7 s has settled, within 10 % of
 /// Featflow's amplitude 34.90e-3 m and 5.46 Hz (issue 8), over at least 5
-/// periods. See the case header for the run's figures.
+/// periods. Expected to fail on the amplitude: the CLI run of this case
+/// (session 14, stopped at t = 3.4 s) gave 45.1e-3 m (+29 %) at 5.57 Hz
+/// (+2.1 %) over 2.9–3.4 s; the case header has the figures.
 #[test]
 #[ignore]
 fn fsi3_tip_amplitude_and_frequency_within_10_percent() {
@@ -238,7 +240,9 @@ fn fsi3_tip_amplitude_and_frequency_within_10_percent() {
 /// the oscillation that starts at t ≈ 3 s has grown to its size, within
 /// 10 % of the reference amplitude 80.6e-3 m and 2.0 Hz (Turek & Hron 2006
 /// as quoted in turek_hron2006_reference_values.csv; Featflow's series gives
-/// 81.66e-3 m at 1.9306 Hz), over at least 5 periods.
+/// 81.66e-3 m at 1.9306 Hz), over at least 5 periods. Expected to fail on
+/// the amplitude: the CLI run of this case (session 14) gave 90.2e-3 m
+/// (+12.0 %) at 1.897 Hz (−5.2 %) over 7–10 s.
 #[test]
 #[ignore]
 fn fsi2_tip_amplitude_and_frequency_within_10_percent() {
