@@ -96,6 +96,27 @@ fn max_speed(p: &Particles) -> f64 {
     p.u.iter().zip(&p.v).map(|(u, v)| u.hypot(*v)).fold(0.0, f64::max)
 }
 
+/// A projection with a free surface under a body force g: √(2|g|H), the
+/// speed of a fall through the fluid's extent H along g, as a floor of the
+/// speed scale (0 otherwise). A column at rest under gravity starts at zero
+/// speed; with the body-force limit alone (0.25 √(h/|g|), 2.5 ms at
+/// Δx = 1 mm) its surface rows overshot and it blew up within 20 steps; at
+/// the advective limit of this speed (0.4 ms) it stays at rest
+/// (tests/free_surface.rs).
+fn free_fall_speed(case: &CaseFile, p: &Particles, g: [f64; 2]) -> f64 {
+    let gn = g[0].hypot(g[1]);
+    if !case.pressure.free_surface || case.pressure.solver == SolverKind::Wcsph || gn == 0.0 {
+        return 0.0;
+    }
+    let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
+    for i in (0..p.len()).filter(|&i| p.is_fluid(i)) {
+        let s = (p.x[i] * g[0] + p.y[i] * g[1]) / gn;
+        lo = lo.min(s);
+        hi = hi.max(s);
+    }
+    if hi > lo { (2.0 * gn * (hi - lo)).sqrt() } else { 0.0 }
+}
+
 impl Simulation {
     /// Builds the simulation of a validated case; `file` and `src` locate errors.
     pub fn new(case: CaseFile, file: &str, src: &str) -> Result<Self, SetupError> {
@@ -132,12 +153,19 @@ impl Simulation {
             difference_gradient: case.pressure.gradient == crate::case::model::GradientSpec::Difference,
             neighbour_skin: case.particles.neighbour_skin,
             multirate: case.time.multirate,
+            free_surface: case.pressure.free_surface.then_some(case.pressure.free_surface_fraction),
+            extrapolated_walls: case.walls.pressure == crate::case::model::WallPressureSpec::Extrapolated,
+            clamp_negative: case.pressure.clamp_negative,
         };
         let solver = make_solver(&case, case.pressure.solver)
             .map_err(|m| SetupError::Solver { file: file.to_string(), message: m })?;
         let t = case.time;
         let inflow = settings.open.inlet.as_ref().map_or(0.0, |b| b.profile.max_speed());
-        let speed_hint = t.max_speed.unwrap_or(0.0).max(max_speed(&particles)).max(inflow);
+        let speed_hint = t.max_speed.unwrap_or(0.0).max(max_speed(&particles)).max(inflow).max(free_fall_speed(
+            &case,
+            &particles,
+            settings.body_force.at(0.0),
+        ));
         let sections = SectionVolumes::new(case.section.iter().map(|s| s.x).collect(), section_band(&case), &particles);
         let sim = Simulation {
             stepper: Stepper::new(settings, solver),

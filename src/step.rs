@@ -7,7 +7,7 @@
 #![allow(clippy::needless_range_loop)]
 
 use crate::boundary::open::OpenBoundaries;
-use crate::boundary::periodic;
+use crate::boundary::{periodic, walls};
 use crate::kernel;
 use crate::multirate::{self, SubSteps};
 use crate::neighbours::{Domain, NeighbourError, NeighbourList, NeighbourSearch};
@@ -16,8 +16,8 @@ use crate::particles::{Kind, Particles};
 use crate::physics::body_force::BodyForce;
 use crate::physics::solid_momentum::{self, Formulation, SolidNumerics, TlGradient};
 use crate::physics::{
-    Ctx, continuity, density_diffusion, density_relaxation, elastic_stress, fsi, poisson, pressure_gradient, shifting,
-    total_lagrangian, viscous,
+    Ctx, continuity, density_diffusion, density_relaxation, elastic_stress, free_surface, fsi, poisson,
+    pressure_gradient, shifting, total_lagrangian, viscous,
 };
 use crate::verlet::VerletList;
 use rayon::prelude::*;
@@ -49,6 +49,16 @@ pub struct StepSettings {
     /// is the fluid's (solids alone: `max_substeps` elastic steps), the
     /// solids take `substeps` sub-steps of it.
     pub multirate: bool,
+    /// Free surfaces in the fluid (`physics::free_surface`): the threshold of
+    /// θ/θ0 below which a fluid particle's PPE row is P = 0 (None: none).
+    pub free_surface: Option<f64>,
+    /// Rigid walls' PPE rows extrapolate the fluid's pressure with the body
+    /// force (`boundary::walls`, `[walls] pressure = "extrapolated"`) instead
+    /// of being rows of the fluid's own equation.
+    pub extrapolated_walls: bool,
+    /// The pressure of fluid and walls clipped at zero after each solve or
+    /// equation of state (`[pressure] clamp_negative`).
+    pub clamp_negative: bool,
 }
 
 /// Per-step scratch arrays (rebuilt each step; not state).
@@ -414,6 +424,11 @@ impl Stepper {
                 } else if p.kind[i] == Kind::Inlet as u32 {
                     // The inlet's prescribed velocity at t^{n+1} (eq. 30 and its profile).
                     [s.u_t[i], s.v_t[i]] = open.inlet_velocity(p, i, t + dt, &s.inlet_shape);
+                } else if self.settings.extrapolated_walls && p.kind[i] == Kind::Wall as u32 {
+                    // Extrapolated walls: provisional as if fluid at rest relative to the wall
+                    // (boundary::walls); the correction gives them back their own velocity.
+                    s.u_t[i] = p.u[i] + dt * g[0];
+                    s.v_t[i] = p.v[i] + dt * g[1];
                 } else {
                     s.u_t[i] = p.u[i];
                     s.v_t[i] = p.v[i];
@@ -459,6 +474,16 @@ impl Stepper {
         //    carried ρⁿ, plus δ-SPH density diffusion.
         //    Solids always carry their density (equation-of-state pressure).
         let eos = self.solver.equation_of_state();
+        // Traction-free faces of coupled solids and the fluid's free surface
+        // (physics/free_surface.rs), on xⁿ: Dirichlet rows P = 0 of the projection.
+        let fluid_surface = if eos.is_none() { self.settings.free_surface } else { None };
+        let g_now = self.settings.body_force.at(t);
+        if eos.is_none() && (coupled || fluid_surface.is_some()) {
+            let _g = tracing::info_span!("free_surface").entered();
+            s.free.resize(n, false);
+            let c = Ctx { p, nl: &self.nl, pairs: &self.pairs };
+            free_surface::mark(&c, coupled, fluid_surface, g_now, &mut s.free);
+        }
         {
             let _g = tracing::info_span!("continuity").entered();
             s.rho_base.resize(n, 0.0);
@@ -517,8 +542,12 @@ impl Stepper {
         // 4. Pressure: eqs. 23–24 behind the solver trait, or the equation of state.
         let stats = if let Some(e) = eos {
             let _g = tracing::info_span!("pressure").entered();
+            let clamp = self.settings.clamp_negative;
             for i in 0..n {
                 p.p[i] = if p.kind[i] == Kind::Outlet as u32 { 0.0 } else { e.pressure(s.rho_t[i], p.rho0[i]) };
+                if clamp && !p.is_solid(i) {
+                    p.p[i] = p.p[i].max(0.0);
+                }
             }
             check_finite(step, t, "pressure", p, &[("pressure", &p.p)])?;
             SolveStats { iterations: 0, relative_residual: 0.0, converged: true }
@@ -528,6 +557,8 @@ impl Stepper {
             s.coeff.resize(self.nl.indices.len(), 0.0);
             let nl = &self.nl;
             let rho_t = &s.rho_t;
+            let extrapolated = self.settings.extrapolated_walls;
+            let dry = fluid_surface.is_some().then_some(&s.free[..]);
             // Split the coefficient array into rows and fill them in parallel.
             let mut rows: Vec<&mut [f64]> = Vec::with_capacity(n);
             let mut rest = &mut s.coeff[..];
@@ -539,32 +570,37 @@ impl Stepper {
             }
             rows.par_iter_mut().enumerate().with_min_len(256).for_each(|(a, out)| {
                 let row = nl.offsets[a] as usize..nl.offsets[a + 1] as usize;
-                poisson::coefficients(&c, coupled, share, &c.p.mass, rho_t, a, row, out);
-            });
-            if coupled {
-                // Traction-free faces of coupled solids (fsi::volume_fraction_ratio).
-                s.free.resize(n, false);
-                let mut theta0 = (f64::NAN, f64::NAN, 1.0);
-                for i in 0..n {
-                    s.free[i] = false;
-                    if p.is_solid(i) && p.fixed[i] == 0 {
-                        let sdx = (p.mass[i] / p.rho0[i]).sqrt();
-                        if (sdx, p.h[i]) != (theta0.0, theta0.1) {
-                            theta0 = (sdx, p.h[i], density_relaxation::lattice_volume_fraction(sdx, p.h[i]));
-                        }
-                        let row = nl.offsets[i] as usize..nl.offsets[i + 1] as usize;
-                        s.free[i] = fsi::volume_fraction_ratio(&c, theta0.2, i, row) < fsi::FREE_SURFACE_FRACTION;
-                    }
+                poisson::coefficients(&c, coupled, share, &c.p.mass, rho_t, a, row.clone(), out);
+                if extrapolated && c.p.kind[a] == Kind::Wall as u32 {
+                    walls::extrapolation_coefficients(c.p, &nl.indices[row.clone()], out);
                 }
-            }
+                if let Some(dry) = dry {
+                    // Dry walls are void to the fluid's equation, as the space above its surface is.
+                    free_surface::drop_dry_walls(c.p, dry, a, &nl.indices[row], out);
+                }
+            });
             for i in 0..n {
                 // Solids alone keep the pressure of their own stress, the
                 // outlet buffer is held at P = 0, and so are the free faces of
                 // coupled solids (Dirichlet rows).
                 let outlet = p.kind[i] == Kind::Outlet as u32;
-                let free = coupled && s.free[i];
+                let free = (coupled || fluid_surface.is_some()) && s.free[i];
                 let dirichlet = (p.is_solid(i) && !coupled) || outlet || free;
                 s.rhs[i] = if dirichlet { 0.0 } else { poisson::rhs(s.rho_t[i], p.rho0[i], dt) };
+                if extrapolated && p.kind[i] == Kind::Wall as u32 && !dirichlet {
+                    let row = nl.offsets[i] as usize..nl.offsets[i + 1] as usize;
+                    let (coeff, pairs) = (&s.coeff[row.clone()], &self.pairs);
+                    match walls::extrapolation_rhs(pairs, &nl.indices[row], coeff, &s.rho_t, g_now, i) {
+                        Some(r) => s.rhs[i] = r,
+                        None => {
+                            // No liquid in the support: nothing reads this wall's pressure.
+                            s.dirichlet[i] = true;
+                            s.rhs[i] = 0.0;
+                            p.p[i] = 0.0;
+                            continue;
+                        }
+                    }
+                }
                 s.dirichlet[i] = dirichlet;
                 if outlet || free {
                     p.p[i] = 0.0;
@@ -592,6 +628,22 @@ impl Stepper {
                 ids: Some(&p.id),
             };
             let stats = self.solver.solve(&problem, &mut p.p).map_err(|source| StepError::Pressure { step, source })?;
+            if extrapolated {
+                for i in 0..n {
+                    if p.kind[i] == Kind::Wall as u32 {
+                        s.u_t[i] = p.u[i];
+                        s.v_t[i] = p.v[i];
+                    }
+                }
+            }
+            if self.settings.clamp_negative {
+                // `[pressure] clamp_negative`: no tension in the fluid and the walls.
+                for i in 0..n {
+                    if !p.is_solid(i) {
+                        p.p[i] = p.p[i].max(0.0);
+                    }
+                }
+            }
             check_finite(step, t, "pressure", p, &[("pressure", &p.p)])?;
             stats
         };
@@ -626,6 +678,8 @@ impl Stepper {
             pressure_gradient::pressure_over_rho2(pr, rho_t, &mut s.pr2);
             let pr2 = &s.pr2;
             let difference = self.settings.difference_gradient;
+            // The fluid's free-surface rows (set in the pressure phase; projection only).
+            let surface = (self.settings.free_surface.is_some() && eos.is_none()).then_some(&s.free[..]);
             gather(&self.nl, &mut s.u_hat, |a, row| {
                 if c.p.fixed[a] != 0 || (tl && c.p.is_solid(a) && !coupled) {
                     [0.0, 0.0]
@@ -633,6 +687,8 @@ impl Stepper {
                     pressure_gradient::pressure_velocity(&c, None, (&c.p.mass, pr2), (pr, rho_t), dt, a, row)
                 } else if c.p.is_solid(a) {
                     pressure_gradient::pressure_velocity(&c, Some(lmat), (&c.p.mass, pr2), (pr, rho_t), dt, a, row)
+                } else if let Some(free) = surface.filter(|f| c.p.is_fluid(a) && f[a]) {
+                    pressure_gradient::pressure_velocity_surface(&c, &c.p.mass, pr, rho_t, free, dt, a, row)
                 } else if c.p.is_fluid(a) && difference {
                     pressure_gradient::pressure_velocity_difference(&c, &c.p.mass, pr, rho_t, dt, a, row)
                 } else if c.p.is_fluid(a) {

@@ -38,6 +38,7 @@ fn the_shipped_cases_are_valid() {
         "turek_hron_cfd2",
         "turek_hron_fsi2",
         "turek_hron_fsi3",
+        "elastic_gate",
     ] {
         let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join(format!("cases/{f}.toml"));
         Simulation::from_file(&path).unwrap_or_else(|e| panic!("{f}: {e}"));
@@ -302,4 +303,33 @@ fn shifting_coefficient_out_of_range_for_its_form() {
     let src = with("coefficient = 2.0\nform = \"velocity\"");
     let c = sphfsi::case::parse(&src, "ok.toml").unwrap();
     Simulation::new(c, "ok.toml", &src).unwrap();
+}
+
+const GATE: &str = include_str!("../cases/elastic_gate.toml");
+
+#[test]
+fn free_surface_fraction_out_of_range() {
+    let src = GATE.replace("free_surface = true", "free_surface = true\nfree_surface_fraction = 1.2");
+    let e = error_of(&src);
+    assert!(e.starts_with("bad.toml") && e.contains("`pressure.free_surface_fraction`"), "{e}");
+    assert!(e.contains("is 1.2; expected 0 < fraction < 1"), "{e}");
+}
+
+#[test]
+fn a_free_surface_refuses_shifting_and_density_relaxation() {
+    let src = GATE.replace("[output]", "[shifting]\ncoefficient = 0.5\n\n[output]");
+    let e = error_of(&src);
+    assert!(e.contains("`shifting.coefficient`") && e.contains("no free-surface treatment"), "{e}");
+    let src = GATE.replace("free_surface = true", "free_surface = true\ndensity_relaxation = 0.02");
+    let e = error_of(&src);
+    assert!(e.contains("`pressure.density_relaxation`") && e.contains("free_surface = true"), "{e}");
+}
+
+#[test]
+fn unknown_wall_pressure_mode() {
+    let src = GATE.replace("\npressure = \"extrapolated\"", "\npressure = \"mirrored\"");
+    let e = error_of(&src);
+    assert!(e.starts_with("bad.toml") && e.contains("unknown variant `mirrored`"), "{e}");
+    let line = line_of(&src, "pressure = \"mirrored\"");
+    assert!(e.contains("expected `rows` or `extrapolated`") && e.contains(&format!("line {line}")), "{e}");
 }

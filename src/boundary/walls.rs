@@ -30,6 +30,59 @@ pub fn ghost_beta(p: &Particles, b: usize, sx: f64, sy: f64, beta_max: f64) -> f
     (1.0 + d_b / d_a).min(beta_max)
 }
 
+/// Extrapolated wall pressure (`[walls] pressure = "extrapolated"`): the PPE
+/// row of wall particle w is
+///
+/// Σ_f B_wf (P_w − P_f) = Σ_f B_wf ρ̃_f g·(x_w − x_f)  over its liquid neighbours f,
+///
+/// i.e. P_w is the B-weighted mean of the fluid's pressure continued
+/// hydrostatically into the wall, the boundary condition of Adami, Hu & Adams
+/// (2012, J. Comput. Phys. 231:7057, eq. 27) with the PPE's own coefficients
+/// B_wf (eq. 23) in place of their kernel weights W_wf, so that the operator
+/// keeps the symmetry of the fluid's rows (row weights m_a) and CG still
+/// applies; solved implicitly with the fluid. With it the walls take the
+/// fluid's provisional velocity ũ_w = u_w + Δt g in the continuity of the
+/// right-hand side (eq. 20), so that a fluid at rest under gravity is
+/// compressed nowhere and its hydrostatic pressure, extended into the walls,
+/// solves the system exactly; their corrected velocity is their own.
+/// A row of the fluid's own equation (`"rows"`, the default) instead gives
+/// the walls the pressure of a fluid held at rest inside them, which with a
+/// normal load falls off into the wall (290 to 100 Pa across the 6 layers
+/// beside a 3 cm column) and drew the fluid into the wall's corners.
+///
+/// Zeroes the entries of w's row (`neighbours`, coefficients `coeff`) whose
+/// partner is not liquid: walls couple to the fluid only.
+pub fn extrapolation_coefficients(p: &Particles, neighbours: &[u32], coeff: &mut [f64]) {
+    for (c, &b) in coeff.iter_mut().zip(neighbours) {
+        if !p.is_liquid(b as usize) {
+            *c = 0.0;
+        }
+    }
+}
+
+/// The right-hand side Σ_f B_wf ρ̃_f g·(x_w − x_f) of wall w's extrapolation row
+/// (see [`extrapolation_coefficients`]); None when no liquid is in its support.
+pub fn extrapolation_rhs(
+    pairs: &crate::pairs::Pairs,
+    neighbours: &[u32],
+    coeff: &[f64],
+    rho_t: &[f64],
+    g: [f64; 2],
+    w: usize,
+) -> Option<f64> {
+    let (mut sum, mut any) = (0.0, false);
+    for (&c, &f) in coeff.iter().zip(neighbours) {
+        let f = f as usize;
+        if c > 0.0 {
+            any = true;
+            // sep(w, f) = x_w − x_f.
+            let (dx, dy) = pairs.sep(w, f);
+            sum += c * rho_t[f] * (g[0] * dx + g[1] * dy);
+        }
+    }
+    any.then_some(sum)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -586,6 +586,33 @@ impl Validator<'_> {
                 format!("is {alpha}; expected 0 ≤ α ≤ 1 (0: off; small values such as 0.02 relax the density over ~1/α steps)"),
             ));
         }
+        let pr = &case.pressure;
+        if pr.free_surface {
+            let f = pr.free_surface_fraction;
+            if !(f > 0.0 && f < 1.0) {
+                return Err(self.err(
+                    top("pressure"),
+                    "free_surface_fraction",
+                    format!("is {f}; expected 0 < fraction < 1 (0.9 marks the first row of a flat surface)"),
+                ));
+            }
+            if alpha > 0.0 {
+                return Err(self.err(
+                    top("pressure"),
+                    "density_relaxation",
+                    "is set with free_surface = true; the relaxation reads the volume fraction, which a free \
+                     surface truncates: set it to 0",
+                ));
+            }
+            if case.shifting.is_some() && pr.solver != SolverKind::Wcsph {
+                return Err(self.err(
+                    top("shifting"),
+                    "coefficient",
+                    "is set with [pressure] free_surface = true; the shift has no free-surface treatment yet and \
+                     would push the surface out: remove [shifting]",
+                ));
+            }
+        }
         let j = &case.pressure.jacobi;
         if !(j.omega > 0.0 && j.omega <= 1.0) {
             return Err(self.err(top("pressure.jacobi"), "omega", format!("is {}; expected 0 < ω ≤ 1", j.omega)));

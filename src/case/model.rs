@@ -352,11 +352,26 @@ pub struct WallSettings {
     /// Cap of the ghost-velocity factor β (eq. 29); Morris et al. 1997 use 1.5.
     #[serde(default = "beta_max")]
     pub beta_max: f64,
+    /// The walls' pressure in the projection (boundary/walls.rs): `"rows"`
+    /// (default), rows of the fluid's PPE; `"extrapolated"`, the fluid's
+    /// pressure continued hydrostatically into the wall (Adami et al. 2012),
+    /// for free surfaces under gravity.
+    #[serde(default)]
+    pub pressure: WallPressureSpec,
+}
+
+/// `[walls] pressure`.
+#[derive(Clone, Copy, Debug, Default, Deserialize, PartialEq, Eq)]
+#[serde(rename_all = "kebab-case")]
+pub enum WallPressureSpec {
+    #[default]
+    Rows,
+    Extrapolated,
 }
 
 impl Default for WallSettings {
     fn default() -> Self {
-        WallSettings { beta_max: beta_max() }
+        WallSettings { beta_max: beta_max(), pressure: WallPressureSpec::default() }
     }
 }
 
@@ -452,7 +467,7 @@ pub enum SolverKind {
     Wcsph,
 }
 
-#[derive(Clone, Copy, Debug, Default, Deserialize, PartialEq)]
+#[derive(Clone, Copy, Debug, Deserialize, PartialEq)]
 #[serde(deny_unknown_fields)]
 pub struct PressureSpec {
     #[serde(default)]
@@ -465,12 +480,42 @@ pub struct PressureSpec {
     /// (`"symmetric"`, default) or the difference form (`"difference"`).
     #[serde(default)]
     pub gradient: GradientSpec,
+    /// Free surfaces in the fluid (projection solvers): fluid particles whose
+    /// volume fraction is below `free_surface_fraction` of a full lattice's are
+    /// Dirichlet rows P = 0 (physics/free_surface.rs). The weakly compressible
+    /// step needs no such rows and ignores it.
+    #[serde(default)]
+    pub free_surface: bool,
+    /// The threshold of `free_surface` (0.9: the first row of a flat surface).
+    #[serde(default = "free_surface_fraction")]
+    pub free_surface_fraction: f64,
+    /// Clip the pressure of fluid and walls at zero after each solve (or
+    /// equation of state): water does not sustain tension, and a free-surface jet at
+    /// negative pressure was drawn into the floor (cases/elastic_gate.toml).
+    #[serde(default)]
+    pub clamp_negative: bool,
     #[serde(default)]
     pub jacobi: JacobiSpec,
     #[serde(default)]
     pub cg: CgSpec,
     #[serde(default)]
     pub wcsph: WcsphSpec,
+}
+
+impl Default for PressureSpec {
+    fn default() -> Self {
+        PressureSpec {
+            solver: SolverKind::default(),
+            density_relaxation: 0.0,
+            gradient: GradientSpec::default(),
+            free_surface: false,
+            free_surface_fraction: free_surface_fraction(),
+            clamp_negative: false,
+            jacobi: JacobiSpec::default(),
+            cg: CgSpec::default(),
+            wcsph: WcsphSpec::default(),
+        }
+    }
 }
 
 /// `[pressure] gradient` (physics/pressure_gradient.rs).
@@ -527,6 +572,10 @@ impl Default for CgSpec {
             refactor_iterations: cg_refactor(),
         }
     }
+}
+
+fn free_surface_fraction() -> f64 {
+    crate::physics::free_surface::FLUID_FRACTION
 }
 
 fn cg_refactor() -> u32 {

@@ -24,7 +24,6 @@
 //! the depth d_b behind the fluid-facing face are set when the case is built.
 
 use super::{Ctx, eta2};
-use crate::kernel;
 
 /// n = F⁻ᵀ n0 / |F⁻ᵀ n0| (zero when n0 is zero: a particle with no fluid-facing face).
 pub fn current_normal(f: [f64; 4], n0: [f64; 2]) -> [f64; 2] {
@@ -85,32 +84,6 @@ pub fn viscous_on_solid(
         ay -= w * acc[1];
     }
     [ax, ay]
-}
-
-/// Below this fraction of its lattice volume fraction θ0, a coupled solid
-/// particle is on a surface that faces neither fluid nor its own body (the
-/// outside of a wall): a traction-free face, whose PPE row is P = 0.
-pub const FREE_SURFACE_FRACTION: f64 = 0.9;
-
-/// θ_a/θ0 over the neighbours a coupled solid particle interacts with (its
-/// own body and liquid), self included, with θ0 the lattice value for its own
-/// spacing: about 1 inside the body and along a fluid-facing face, about 0.5
-/// on a face to void. The projection's pressure is the Lagrange multiplier of
-/// the solid's incompressibility (seed section IV, end); on a free face the
-/// normal traction −P n must vanish, so such rows are Dirichlet P = 0, as a
-/// free fluid surface is. Without it the pressure on the outer face of the
-/// seed's wall, pushed by the symmetric gradient of eq. 25 against its
-/// one-sided kernel, threw the face off within 3 steps.
-pub fn volume_fraction_ratio(c: &Ctx, theta0: f64, a: usize, row: std::ops::Range<usize>) -> f64 {
-    let p = c.p;
-    let mut s = p.mass[a] / p.rho0[a] * kernel::w(0.0, p.h[a]);
-    for k in row {
-        let b = c.nl.indices[k] as usize;
-        if super::interacts(p, a, b) {
-            s += p.mass[b] / p.rho0[b] * c.pairs.w[k];
-        }
-    }
-    s / theta0
 }
 
 #[cfg(test)]

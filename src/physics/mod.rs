@@ -7,6 +7,7 @@ pub mod continuity;
 pub mod density_diffusion;
 pub mod density_relaxation;
 pub mod elastic_stress;
+pub mod free_surface;
 pub mod fsi;
 pub mod poisson;
 pub mod pressure_gradient;

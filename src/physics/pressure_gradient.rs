@@ -112,6 +112,62 @@ pub fn pressure_velocity_difference(
     [-dt * sx / rho_t[a], -dt * sy / rho_t[a]]
 }
 
+/// û of a fluid particle `a` on a free surface (a Dirichlet row P_a = 0,
+/// `physics::free_surface`): the renormalised difference gradient
+/// ∇P_a = M⁻¹ Σ_b V_b (P_b − P_a) ∇_a W_ab, M = Σ_b V_b (x_b − x_a) ⊗ ∇_a W_ab
+/// (Bonet & Lok 1999; Randles & Libersky 1996), V_b = m_b/ρ̃_b, exact for a
+/// linear pressure on the one-sided support of a surface. Eq. 25's sum and
+/// the plain difference form give such a particle about half of the
+/// hydrostatic gradient: the surface row fell, compressed the row below and
+/// was thrown back, growing (a column at rest blew up within 0.05 s).
+/// Without enough neighbours to invert M (det < 1e-3), the plain difference form.
+#[allow(clippy::too_many_arguments)] // the fields of the gradient, each a separate array
+pub fn pressure_velocity_surface(
+    c: &Ctx,
+    mass: &[f64],
+    pressure: &[f64],
+    rho_t: &[f64],
+    dry: &[bool],
+    dt: f64,
+    a: usize,
+    row: std::ops::Range<usize>,
+) -> [f64; 2] {
+    let p = c.p;
+    let pa = pressure[a];
+    let (mut gx, mut gy) = (0.0, 0.0);
+    let (mut mxx, mut mxy, mut myx, mut myy) = (0.0, 0.0, 0.0, 0.0);
+    let xa = c.pairs.pos(a);
+    let wall = crate::particles::Kind::Wall as u32;
+    for k in row {
+        let b = c.nl.indices[k] as usize;
+        // Dry walls (P = 0 above the surface, `free_surface::dry_wall`) are not
+        // samples of the fluid's pressure: in the fit they flattened the
+        // hydrostatic gradient of a surface corner, which fell.
+        if !super::interacts(p, a, b) || (dry[b] && p.kind[b] == wall) {
+            continue;
+        }
+        let vol = mass[b] / rho_t[b];
+        // sep_from gives x_a − x_b; ∇_a W_ab = f (x_a − x_b).
+        let (dx, dy) = c.pairs.sep_from(xa, b);
+        let (wx, wy) = (c.pairs.f[k] * dx, c.pairs.f[k] * dy);
+        let dp = vol * (pressure[b] - pa);
+        gx += dp * wx;
+        gy += dp * wy;
+        mxx -= vol * dx * wx;
+        mxy -= vol * dx * wy;
+        myx -= vol * dy * wx;
+        myy -= vol * dy * wy;
+    }
+    let det = mxx * myy - mxy * myx;
+    let (px, py) = if det.abs() < 1e-3 {
+        (gx, gy)
+    } else {
+        // ∇P = M⁻ᵀ g: M_ij = Σ V r_i ∂_j W, and Σ V (P_b − P_a) ∂_j W = Σ_i ∂_i P M_ij.
+        ((myy * gx - myx * gy) / det, (-mxy * gx + mxx * gy) / det)
+    };
+    [-dt * px / rho_t[a], -dt * py / rho_t[a]]
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -194,5 +250,33 @@ mod tests {
             let scale = 100.0 * k / 1000.0;
             assert!(worst < 0.1 * scale, "level {level}: error {worst:e} of {scale:e}");
         }
+    }
+
+    /// On the top row of a jittered lattice with void above,
+    /// the surface form gives the hydrostatic ∇P exactly, where the plain
+    /// difference form gives about half of it.
+    #[test]
+    fn surface_form_is_exact_for_a_linear_pressure_at_a_surface() {
+        let (p, mut d, l) = jittered(24, 0.2);
+        // No periodic axis (the pressure below is not periodic); the top row away from the side edges.
+        d.periodic = [None, None];
+        let (rho, g) = (1000.0, 9.81);
+        let pr: Vec<f64> = (0..p.len()).map(|a| rho * g * (l - p.y[a]) + 3.0 * p.x[a]).collect();
+        let nl = brute_force(&p.x, &p.y, &p.h, crate::kernel::SUPPORT, &d);
+        let mut pairs = Pairs::default();
+        pairs.compute(&nl, &p.x, &p.y, &p.h, &d);
+        let c = Ctx { p: &p, nl: &nl, pairs: &pairs };
+        let want = [-3.0 / rho, g];
+        let (mut worst_surface, mut worst_plain) = (0.0f64, f64::INFINITY);
+        for a in (0..p.len()).filter(|&a| p.y[a] > l - 0.01 && p.x[a] > 0.05 && p.x[a] < l - 0.05) {
+            let row = nl.offsets[a] as usize..nl.offsets[a + 1] as usize;
+            let dry = vec![false; p.len()];
+            let u = pressure_velocity_surface(&c, &p.mass, &pr, &p.rho, &dry, 1.0, a, row.clone());
+            worst_surface = worst_surface.max((u[0] - want[0]).abs().max((u[1] - want[1]).abs()));
+            let v = pressure_velocity_difference(&c, &p.mass, &pr, &p.rho, 1.0, a, row);
+            worst_plain = worst_plain.min(v[1]);
+        }
+        assert!(worst_surface < 1e-9, "surface form off by {worst_surface:e} m/s²");
+        assert!(worst_plain < 0.7 * g, "the plain difference form gives up to {worst_plain} of {g}");
     }
 }

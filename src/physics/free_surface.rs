@@ -1,0 +1,177 @@
+//! Free surfaces of the projection: the particles whose kernel support is
+//! partly empty, found by their volume fraction θ_a = Σ_b V_b W_ab (self
+//! included, over the neighbours a interacts with) against θ0, the value of
+//! a full lattice of a's own spacing. Their PPE rows are Dirichlet P = 0,
+//! the dynamic condition of a surface to void (Cummins & Rudman 1999,
+//! J. Comput. Phys. 152:584, section 4; Lind et al. 2012 use the same
+//! condition with the divergence of position as the indicator).
+//!
+//! Two kinds of particle use it:
+//! - coupled solids (`fsi`), on a face that meets neither fluid nor their own
+//!   body (the outside of the seed's wall): threshold [`SOLID_FRACTION`];
+//! - fluid, when the case sets `[pressure] free_surface = true`, with the
+//!   threshold `free_surface_fraction` (default [`FLUID_FRACTION`]).
+//!
+//! On a flat surface of a square lattice (quintic kernel, h = 1.2 Δx) the
+//! rows below it have θ/θ0 = 0.733, 0.973, 0.9999: 0.9 marks the first row
+//! alone; a corner has 0.537 (`tests::lattice_rows_below_a_flat_surface`).
+
+use super::{Ctx, interacts};
+use crate::kernel;
+
+/// Below this fraction of θ0 a coupled solid particle is on a traction-free face.
+/// Without Dirichlet rows there the pressure on the outer face of the seed's
+/// wall, pushed by the symmetric gradient of eq. 25 against its one-sided
+/// kernel, threw the face off within 3 steps.
+pub const SOLID_FRACTION: f64 = 0.9;
+
+/// Default threshold of a fluid's free surface (`[pressure] free_surface_fraction`).
+pub const FLUID_FRACTION: f64 = 0.9;
+
+/// θ_a/θ0 over the neighbours particle `a` interacts with (`physics::interacts`), self
+/// included, less the walls marked in `skip` (dry walls): about 1 inside, 0.73 on a
+/// flat surface's first row.
+pub fn volume_fraction_ratio(c: &Ctx, theta0: f64, skip: &[bool], a: usize, row: std::ops::Range<usize>) -> f64 {
+    let p = c.p;
+    let mut s = p.mass[a] / p.rho0[a] * kernel::w(0.0, p.h[a]);
+    for k in row {
+        let b = c.nl.indices[k] as usize;
+        if interacts(p, a, b) && !(skip[b] && p.kind[b] == crate::particles::Kind::Wall as u32) {
+            s += p.mass[b] / p.rho0[b] * c.pairs.w[k];
+        }
+    }
+    s / theta0
+}
+
+/// Marks the Dirichlet rows P = 0 of free surfaces in `free`: with a fluid
+/// free surface (threshold `fluid`), first the dry walls ([`dry_wall`]),
+/// then the fluid particles whose θ/θ0, dry walls left out, is below the
+/// threshold (a wall above the surface fills the support of the surface's
+/// corner particle as the fluid would: counted, it kept that particle off
+/// the surface, and the corner fell at half the hydrostatic gradient); with
+/// coupled solids, their faces to void ([`SOLID_FRACTION`]).
+pub fn mark(c: &Ctx, coupled: bool, fluid: Option<f64>, g: [f64; 2], free: &mut [bool]) {
+    let p = c.p;
+    let nl = c.nl;
+    let row = |i: usize| nl.offsets[i] as usize..nl.offsets[i + 1] as usize;
+    free.fill(false);
+    if fluid.is_some() {
+        for (i, f) in free.iter_mut().enumerate() {
+            if p.kind[i] == crate::particles::Kind::Wall as u32 {
+                *f = dry_wall(c, g, i, row(i));
+            }
+        }
+    }
+    let mut theta0 = (f64::NAN, f64::NAN, 1.0);
+    for i in 0..p.len() {
+        let threshold = if coupled && p.is_solid(i) && p.fixed[i] == 0 {
+            SOLID_FRACTION
+        } else if let (Some(f), true) = (fluid, p.is_fluid(i)) {
+            f
+        } else {
+            continue;
+        };
+        let sdx = (p.mass[i] / p.rho0[i]).sqrt();
+        if (sdx, p.h[i]) != (theta0.0, theta0.1) {
+            theta0 = (sdx, p.h[i], super::density_relaxation::lattice_volume_fraction(sdx, p.h[i]));
+        }
+        // `free` holds the dry walls, and the fluid and solids marked so far, which θ counts.
+        let ratio = volume_fraction_ratio(c, theta0.2, free, i, row(i));
+        free[i] = ratio < threshold;
+    }
+}
+
+/// Whether wall particle `w` is dry: above every liquid particle in its
+/// support, by more than a quarter spacing along the body force `g`
+/// (g·(x_f − x_w) > |g| Δx/4 for all liquid f), or, without liquid
+/// neighbours, on the fluid-facing side of its wall (the void on the side of
+/// its normal n_w: −Σ_b V_b ∇_a W_ab · n_w > 0, where the sum points into
+/// the particles, and θ/θ0 below [`SOLID_FRACTION`]). That is the wall above
+/// a free surface, or a floor the fluid has not reached. Its PPE row is
+/// P = 0, as the free surface beside it. As an unknown it carried the
+/// pressure of the wall below up past the surface (10–20 Pa above a 3 cm
+/// column), which pushed the surface's corner particles off the wall until
+/// the column sloshed. A wall's outer face (void behind it) and its deep
+/// layers stay unknowns: held at P = 0 they drew the wall's pressure down and
+/// the fluid into the floor.
+pub fn dry_wall(c: &Ctx, g: [f64; 2], w: usize, row: std::ops::Range<usize>) -> bool {
+    let p = c.p;
+    let sdx = (p.mass[w] / p.rho0[w]).sqrt();
+    let gnorm = g[0].hypot(g[1]);
+    let mut theta = p.mass[w] / p.rho0[w] * kernel::w(0.0, p.h[w]);
+    let (mut gx, mut gy) = (0.0, 0.0);
+    let mut wet = false;
+    let xa = c.pairs.pos(w);
+    for k in row {
+        let b = c.nl.indices[k] as usize;
+        // sep_from: x_w − x_b.
+        let (dx, dy) = c.pairs.sep_from(xa, b);
+        if p.is_liquid(b) {
+            // Liquid not clearly below w: w is wet.
+            if gnorm == 0.0 || -(g[0] * dx + g[1] * dy) <= 0.25 * gnorm * sdx {
+                return false;
+            }
+            wet = true;
+            continue;
+        }
+        if !interacts(p, w, b) {
+            continue;
+        }
+        let vol = p.mass[b] / p.rho0[b];
+        theta += vol * c.pairs.w[k];
+        gx += vol * c.pairs.f[k] * dx;
+        gy += vol * c.pairs.f[k] * dy;
+    }
+    if wet {
+        return true;
+    }
+    let theta0 = super::density_relaxation::lattice_volume_fraction(sdx, p.h[w]);
+    theta / theta0 < SOLID_FRACTION && -(gx * p.wall_nx[w] + gy * p.wall_ny[w]) > 0.0
+}
+
+/// Zeroes the PPE entries of row `a` that pair it with a dry wall (`dry`
+/// marks them, among other Dirichlet rows): the space above a surface has no
+/// particles, and a dry wall there, at P = 0, lifted the pressure of the
+/// surface's corner rows above hydrostatic (10.7 Pa for 9.8 one spacing
+/// down), which pushed the corner into the wall.
+pub fn drop_dry_walls(p: &crate::particles::Particles, dry: &[bool], a: usize, neighbours: &[u32], out: &mut [f64]) {
+    let wall = crate::particles::Kind::Wall as u32;
+    let is_dry = |i: usize| dry[i] && p.kind[i] == wall;
+    if is_dry(a) {
+        out.fill(0.0);
+        return;
+    }
+    for (o, &b) in out.iter_mut().zip(neighbours) {
+        if is_dry(b as usize) {
+            *o = 0.0;
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use crate::kernel;
+
+    /// θ/θ0 of the rows below a flat surface, as the module docs quote them.
+    #[test]
+    fn lattice_rows_below_a_flat_surface() {
+        let h = 1.2;
+        let sum = |rows: std::ops::Range<i32>, cols: std::ops::Range<i32>, row: i32| -> f64 {
+            let mut s = 0.0;
+            for j in rows {
+                for i in cols.clone() {
+                    s += kernel::w(f64::from(i).hypot(f64::from(j - row)), h);
+                }
+            }
+            s
+        };
+        let full = sum(-6..7, -6..7, 0);
+        let ratios: Vec<f64> = (0..3).map(|r| sum(0..10, -6..7, r) / full).collect();
+        assert!((ratios[0] - 0.733).abs() < 1e-3, "{ratios:?}");
+        assert!((ratios[1] - 0.973).abs() < 1e-3, "{ratios:?}");
+        assert!(ratios[2] > 0.999, "{ratios:?}");
+        assert!(ratios[0] < super::FLUID_FRACTION && ratios[1] > super::FLUID_FRACTION);
+        let corner = sum(0..10, 0..10, 0) / full;
+        assert!((corner - 0.537).abs() < 1e-3, "{corner}");
+    }
+}

@@ -1,0 +1,106 @@
+//! Antoci et al. (2007)'s elastic gate (`cases/elastic_gate.toml`, issue 8):
+//! the free end's displacement against the digitized experiment
+//! (../shared/reference/antoci2007_gate_tip_{x,y}_displacement_experiment.csv).
+//! Issue 8's bound: within 20 % of the horizontal peak, 0.046 m.
+
+use sphfsi::Simulation;
+use std::path::Path;
+
+/// The experiment's points (t, dx) and (t, dy), m.
+const EXPERIMENT_DX: [(f64, f64); 9] = [
+    (0.040154, 0.012537),
+    (0.079923, 0.033997),
+    (0.119305, 0.043953),
+    (0.160618, 0.046386),
+    (0.200386, 0.044174),
+    (0.239768, 0.042994),
+    (0.281081, 0.041150),
+    (0.321236, 0.040044),
+    (0.359846, 0.037389),
+];
+const EXPERIMENT_DY: [(f64, f64); 9] = [
+    (0.039968, 0.001106),
+    (0.079060, 0.010037),
+    (0.119208, 0.015069),
+    (0.160041, 0.017088),
+    (0.200320, 0.016009),
+    (0.240552, 0.013880),
+    (0.281245, 0.012829),
+    (0.320715, 0.012028),
+    (0.360583, 0.010949),
+];
+const PEAK_DX: f64 = 0.046386;
+
+fn case_text() -> String {
+    std::fs::read_to_string(Path::new(env!("CARGO_MANIFEST_DIR")).join("cases/elastic_gate.toml")).unwrap()
+}
+
+fn build(src: &str) -> Simulation {
+    let case = sphfsi::case::parse(src, "elastic_gate.toml").expect("valid case");
+    Simulation::new(case, "elastic_gate.toml", src).expect("builds")
+}
+
+/// The gate particle nearest the tracer point (the free end, mid-thickness).
+fn tip(sim: &Simulation) -> usize {
+    let p = &sim.particles;
+    (0..p.len())
+        .filter(|&i| p.is_solid(i))
+        .min_by(|&a, &b| {
+            let d = |i: usize| (p.x[i] - 0.1025).hypot(p.y[i] - 0.0005);
+            d(a).total_cmp(&d(b))
+        })
+        .unwrap()
+}
+
+/// Runs `sim` through the experiment's times up to `t_end` and returns the
+/// free end's (t, dx − dx_exp, dy − dy_exp) at each.
+fn errors(sim: &mut Simulation, t_end: f64) -> Vec<(f64, f64, f64)> {
+    let id = sim.particles.id[tip(sim)];
+    let mut out = Vec::new();
+    for (&(tx, ex), &(_, ey)) in EXPERIMENT_DX.iter().zip(&EXPERIMENT_DY) {
+        if tx > t_end {
+            break;
+        }
+        // The dx and dy series were digitized at slightly different times: dx's are used for both.
+        sim.advance_to(tx, |_| {}).expect("the gate runs");
+        let p = &sim.particles;
+        let i = (0..p.len()).find(|&i| p.id[i] == id).unwrap();
+        let (dx, dy) = (p.x[i] - p.x0[i], p.y[i] - p.y0[i]);
+        println!("t = {tx:.4} s: dx = {dx:.5} m (experiment {ex:.5}), dy = {dy:.5} m (experiment {ey:.5})");
+        out.push((tx, dx - ex, dy - ey));
+    }
+    out
+}
+
+/// Fast version: Δx = 1.25 mm (the gate 4 layers thick), to the first
+/// experimental point, t = 0.04 s. Measured: dx 14.6 mm against 12.5
+/// (+4.4 % of the peak), dy 1.36 mm against 1.11.
+#[test]
+fn the_gate_opens_as_in_the_experiment_over_its_first_40_ms() {
+    let src = case_text()
+        .replace("dx = 0.001\n", "dx = 0.00125\n")
+        .replace("-0.006", "-0.005")
+        .replace("0.806", "0.805")
+        .replace("vtk = true", "vtk = false");
+    let mut sim = build(&src);
+    assert_eq!(sim.case.particles.dx, 0.00125, "the coarse lattice");
+    let e = errors(&mut sim, 0.045);
+    assert_eq!(e.len(), 1);
+    let (_, ex, ey) = e[0];
+    assert!(ex.abs() < 0.2 * PEAK_DX, "dx off by {ex} m");
+    assert!(ey.abs() < 0.2 * PEAK_DX, "dy off by {ey} m");
+}
+
+/// The shipped case (Δx = 1 mm) over the experiment's 0.4 s: every point
+/// within 20 % of the horizontal peak. `cargo test --release --test
+/// elastic_gate -- --ignored --nocapture`.
+#[test]
+#[ignore = "full resolution: about 40 min on 2 cores"]
+fn the_gate_follows_the_experiment_within_20_percent_of_its_peak() {
+    let mut sim = build(&case_text());
+    let e = errors(&mut sim, 0.4);
+    assert_eq!(e.len(), 9);
+    let worst = e.iter().map(|&(_, ex, _)| ex.abs()).fold(0.0, f64::max);
+    println!("largest |dx − experiment| {worst:.5} m = {:.1} % of the peak", 100.0 * worst / PEAK_DX);
+    assert!(worst < 0.2 * PEAK_DX, "dx off by up to {worst} m");
+}

@@ -1,0 +1,134 @@
+//! Free surfaces of the projection (physics/free_surface.rs, `[pressure]
+//! free_surface`): a water column at rest in a tank under gravity keeps the
+//! hydrostatic pressure and stays at rest.
+
+use sphfsi::Simulation;
+use sphfsi::particles::Kind;
+
+/// A column `w` wide and `hgt` high at Δx = `dx` in a tank open at the top,
+/// projection with free surface, walls' pressure `walls`; the first warm
+/// start is zero (not the hydrostatic field), so the PPE finds the pressure
+/// itself. The step is the solver's own (the free-fall speed floor of
+/// `sim::free_fall_speed`: 0.33 ms).
+fn column(walls: &str) -> String {
+    let (w, hgt, dx) = (0.03, 0.03, 1.0e-3);
+    let d = 6.0 * dx;
+    format!(
+        r#"
+[case]
+name = "column"
+[materials.water]
+density = 1000.0
+viscosity = 1.0e-3
+[particles]
+dx = {dx:e}
+h_over_dx = 1.2
+[body_force]
+y = -9.81
+[[fluid]]
+material = "water"
+x = [0.0, {w:e}]
+y = [0.0, {hgt:e}]
+[[wall]]
+material = "water"
+x = [{xm:e}, {xp:e}]
+y = [{ym:e}, 0.0]
+normal = [0.0, 1.0]
+[[wall]]
+material = "water"
+x = [{xm:e}, 0.0]
+y = [0.0, {top:e}]
+normal = [1.0, 0.0]
+[[wall]]
+material = "water"
+x = [{w:e}, {xp:e}]
+y = [0.0, {top:e}]
+normal = [-1.0, 0.0]
+[walls]
+pressure = "{walls}"
+[time]
+t_end = 0.1
+[pressure]
+solver = "cg"
+free_surface = true
+"#,
+        xm = -d,
+        xp = w + d,
+        ym = -d,
+        top = hgt + d,
+    )
+}
+
+fn build(src: &str) -> Simulation {
+    let case = sphfsi::case::parse(src, "<column>").expect("valid case");
+    Simulation::new(case, "<column>", src).expect("builds")
+}
+
+/// Mean pressure of the fluid particles in a band of rows, against ρ g (H − y).
+fn row_pressure(sim: &Simulation, y: f64, hgt: f64) -> (f64, f64) {
+    let p = &sim.particles;
+    let (mut sum, mut n) = (0.0, 0);
+    for i in 0..p.len() {
+        if p.kind_of(i) == Kind::Fluid && (p.y[i] - y).abs() < 0.5e-3 && p.x[i] > 0.005 && p.x[i] < 0.025 {
+            sum += p.p[i];
+            n += 1;
+        }
+    }
+    assert!(n > 0, "no particles near y = {y}");
+    (sum / n as f64, 1000.0 * 9.81 * (hgt - y))
+}
+
+/// Over 0.1 s the column keeps ρ g (H − y) to 1 % of ρ g H, with H the top
+/// row (its P = 0 row), and moves at less than 5 mm/s, 0.5 % of the free
+/// fall over that time (measured: 4.0 mm/s at h = 1.2 Δx, as here; 1.1 mm/s at
+/// h = Δx; the largest speeds are the surface's corners at the walls). Longer runs are not stable yet: the surface's corner at a wall
+/// creeps into the wall (−4 mm/s by 0.22 s) and the run blows up at 0.26 s
+/// (README, Status).
+#[test]
+fn a_column_at_rest_keeps_the_hydrostatic_pressure() {
+    let mut sim = build(&column("extrapolated"));
+    sim.advance_to(0.1, |_| {}).expect("runs");
+    let p = &sim.particles;
+    let top = (0..p.len()).filter(|&i| p.kind_of(i) == Kind::Fluid).map(|i| p.y[i]).fold(f64::MIN, f64::max);
+    assert!((top - 0.0295).abs() < 0.25e-3, "surface at {top}");
+    let (surface, _) = row_pressure(&sim, 0.0295, 0.0295);
+    assert_eq!(surface, 0.0, "the top row is the P = 0 row");
+    for y in [0.0005, 0.0105, 0.0205] {
+        let (got, want) = row_pressure(&sim, y, 0.0295);
+        let err = (got - want) / (1000.0 * 9.81 * 0.0295);
+        println!("y = {y}: P = {got:.2} Pa, ρ g (H − y) = {want:.2} Pa, error {:.3} % of ρ g H", 100.0 * err);
+        assert!(err.abs() < 0.01, "y = {y}: P = {got}, want {want}");
+    }
+    let speed = sim.max_speed();
+    println!("largest speed after 0.1 s: {speed:.3e} m/s");
+    assert!(speed < 5e-3, "the column moves at {speed} m/s");
+}
+
+/// The walls' pressure under the column after its first step: extrapolated,
+/// the hydrostatic field continued into the wall to within 1 % of ρ g H
+/// (measured 0.74 %); as rows of the fluid's equation it falls off across
+/// the wall (measured 28 %), the reason for the `extrapolated` option
+/// (boundary/walls.rs).
+#[test]
+fn extrapolated_walls_continue_the_hydrostatic_pressure() {
+    let scale = 1000.0 * 9.81 * 0.0295;
+    let mut worst = Vec::new();
+    for walls in ["extrapolated", "rows"] {
+        let mut sim = build(&column(walls));
+        let dt = sim.next_dt();
+        sim.step_once(dt).expect("steps");
+        let p = &sim.particles;
+        // The floor's wall particles under the middle of the column, within a
+        // support of the fluid (deeper ones carry no pressure anyone reads).
+        let mut w: f64 = 0.0;
+        for i in 0..p.len() {
+            if p.kind_of(i) == Kind::Wall && p.y[i] < 0.0 && p.y[i] > -0.003 && (p.x[i] - 0.015).abs() < 0.005 {
+                w = w.max((p.p[i] - 1000.0 * 9.81 * (0.0295 - p.y[i])).abs() / scale);
+            }
+        }
+        println!("{walls}: largest wall pressure error under the column {:.2} % of ρ g H", 100.0 * w);
+        worst.push(w);
+    }
+    assert!(worst[0] < 0.01, "extrapolated: {}", worst[0]);
+    assert!(worst[1] > 0.02, "rows: {}", worst[1]);
+}
