@@ -90,9 +90,14 @@ pub fn bench(opts: &BenchOptions, phases: &PhaseTable) -> anyhow::Result<()> {
         csv,
         "case,particles,solver,threads,steps,particle_steps_per_second,iterations_per_step,peak_rss_bytes_per_particle,phase_us_per_step"
     )?;
-    println!(
+    crate::outln!(
         "{:>24} {:>9} {:>7} {:>7} {:>14} {:>10}   time per phase (µs/step)",
-        "case", "particles", "solver", "threads", "particle-st/s", "iter/step"
+        "case",
+        "particles",
+        "solver",
+        "threads",
+        "particle-st/s",
+        "iter/step"
     );
     let mut runs: Vec<(String, String, String)> = Vec::new(); // (label, file, source)
     for &n in opts.sizes {
@@ -158,7 +163,7 @@ pub fn bench(opts: &BenchOptions, phases: &PhaseTable) -> anyhow::Result<()> {
                     .collect::<Vec<_>>()
                     .join(", ");
                 let mem = peak_rss() as f64 / np as f64;
-                println!("{label:>24} {np:>9} {name:>7} {threads:>7} {rate:>14.3e} {iters:>10.1}   {per}");
+                crate::outln!("{label:>24} {np:>9} {name:>7} {threads:>7} {rate:>14.3e} {iters:>10.1}   {per}");
                 // Phases as `name=µs` pairs, `;`-separated (no commas inside the field).
                 let phase_field = per.replace(", ", ";").replace(' ', "=");
                 writeln!(csv, "{label},{np},{name},{threads},{},{rate:e},{iters},{mem},{phase_field}", opts.steps)?;

@@ -6,6 +6,17 @@
 //! ghost-velocity extrapolation. See DESIGN.md in the project's shared folder
 //! and the README for the case-file format.
 
+/// `println!` that ignores a closed stdout (`sphfsi check case.toml | head -1`)
+/// instead of panicking: a run keeps going, and writing its results, when
+/// whatever read its messages has gone.
+#[macro_export]
+macro_rules! outln {
+    ($($arg:tt)*) => {{
+        use std::io::Write as _;
+        let _ = writeln!(std::io::stdout(), $($arg)*);
+    }};
+}
+
 pub mod analytic;
 pub mod bench;
 pub mod boundary;

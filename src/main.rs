@@ -145,7 +145,7 @@ fn main() -> ExitCode {
             let out = out.unwrap_or_else(|| sphfsi::compare::default_out(&case));
             match sphfsi::compare::compare(&case, &pressure, t_end, &out, false) {
                 Ok(_) => {
-                    println!(
+                    sphfsi::outln!(
                         "\nwritten: {}/compare.{{csv,md}}, compare_history.csv (plot: python3 tools/plot_compare.py {})",
                         out.display(),
                         out.display()
@@ -163,10 +163,10 @@ fn main() -> ExitCode {
                 let p = &sim.particles;
                 use sphfsi::particles::Kind;
                 let (nf, nw, ns) = (p.count(Kind::Fluid), p.count(Kind::Wall), p.count(Kind::Solid));
-                println!("{}: valid; {} particles ({nf} fluid, {nw} wall, {ns} solid)", case.display(), p.len());
-                println!("time step limits: {}", sim.limits());
+                sphfsi::outln!("{}: valid; {} particles ({nf} fluid, {nw} wall, {ns} solid)", case.display(), p.len());
+                sphfsi::outln!("time step limits: {}", sim.limits());
                 if let Some(m) = sim.multirate_summary() {
-                    println!("{m}");
+                    sphfsi::outln!("{m}");
                 }
                 ExitCode::SUCCESS
             }
@@ -193,7 +193,7 @@ fn finish(result: anyhow::Result<RunSummary>, quiet: bool, table: &PhaseTable) -
     match result {
         Ok(s) => {
             if !quiet {
-                println!(
+                sphfsi::outln!(
                     "{}: t = {:.6e} s, step {} ({} this run), {} particles ({} fluid), {:.2} s wall, {:.3e} particle-steps/s, {:.1} pressure iterations/step",
                     if s.interrupted { "interrupted" } else { "done" },
                     s.t,
@@ -206,9 +206,9 @@ fn finish(result: anyhow::Result<RunSummary>, quiet: bool, table: &PhaseTable) -
                     s.mean_pressure_iterations
                 );
                 if let Some(c) = &s.checkpoint {
-                    println!("checkpoint {}", c.display());
+                    sphfsi::outln!("checkpoint {}", c.display());
                 }
-                println!("output in {}\n\ntime per phase:\n{}", s.out.display(), table.render());
+                sphfsi::outln!("output in {}\n\ntime per phase:\n{}", s.out.display(), table.render());
             }
             if s.interrupted { ExitCode::from(130) } else { ExitCode::SUCCESS }
         }
@@ -228,14 +228,19 @@ fn inspect(path: &std::path::Path) -> ExitCode {
             return ExitCode::FAILURE;
         }
     };
-    println!("{}", path.display());
-    println!("  format version {}, payload {} bytes, checksum {:016x}", h.format_version, h.payload_len, h.checksum);
-    println!("  t = {:.9e} s, step {}, case hash {:016x}", h.t, h.step, h.case_hash);
+    sphfsi::outln!("{}", path.display());
+    sphfsi::outln!(
+        "  format version {}, payload {} bytes, checksum {:016x}",
+        h.format_version,
+        h.payload_len,
+        h.checksum
+    );
+    sphfsi::outln!("  t = {:.9e} s, step {}, case hash {:016x}", h.t, h.step, h.case_hash);
     match ck::read(path) {
         Ok(s) => {
             let kinds = s.u32_array("kind").unwrap_or(&[]);
             let fluid = kinds.iter().filter(|&&k| k == sphfsi::particles::Kind::Fluid as u32).count();
-            println!(
+            sphfsi::outln!(
                 "  case `{}`: {} particles ({} fluid, {} other)",
                 s.case_name,
                 kinds.len(),
@@ -250,14 +255,14 @@ fn inspect(path: &std::path::Path) -> ExitCode {
             };
             let ((x0, x1), (y0, y1)) = (range("x"), range("y"));
             let (h0, h1) = range("h");
-            println!(
+            sphfsi::outln!(
                 "  particles span x [{x0:.6e}, {x1:.6e}] m, y [{y0:.6e}, {y1:.6e}] m; h in [{h0:.6e}, {h1:.6e}] m"
             );
-            println!("  valid: checksum and archive verified");
+            sphfsi::outln!("  valid: checksum and archive verified");
             ExitCode::SUCCESS
         }
         Err(e) => {
-            println!("  INVALID: {e}");
+            sphfsi::outln!("  INVALID: {e}");
             ExitCode::FAILURE
         }
     }

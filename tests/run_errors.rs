@@ -23,3 +23,22 @@ fn a_collapsing_time_step_stops_the_run_and_names_the_particle() {
     let mut sim = Simulation::new(c, "taylor_green.toml", &src).unwrap();
     sim.advance_to(0.1, |_| {}).unwrap();
 }
+
+/// A closed stdout (`sphfsi check case.toml | head -0`) is not a panic.
+#[test]
+fn a_closed_stdout_is_not_a_panic() {
+    use std::process::{Command, Stdio};
+    let case = Path::new(env!("CARGO_MANIFEST_DIR")).join("cases/elastic_gate.toml");
+    let mut child = Command::new(env!("CARGO_BIN_EXE_sphfsi"))
+        .arg("check")
+        .arg(&case)
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    drop(child.stdout.take());
+    let out = child.wait_with_output().unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "status {:?}: {err}", out.status);
+    assert!(!err.contains("panicked"), "{err}");
+}
