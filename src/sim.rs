@@ -96,6 +96,19 @@ fn max_speed(p: &Particles) -> f64 {
     p.u.iter().zip(&p.v).map(|(u, v)| u.hypot(*v)).fold(0.0, f64::max)
 }
 
+/// The weakly compressible step carries ρ: at t = 0 the fluid starts at the
+/// density of its initial pressure (`[[fluid]] pressure`; a hydrostatic
+/// column at rest, not one that first falls into its own compression).
+fn density_of_initial_pressure(solver: &dyn PressureSolver, p: &mut Particles) {
+    if let Some(e) = solver.equation_of_state() {
+        for i in 0..p.len() {
+            if p.is_fluid(i) {
+                p.rho[i] = e.density(p.p[i], p.rho0[i]);
+            }
+        }
+    }
+}
+
 /// A projection with a free surface under a body force g: √(2|g|H), the
 /// speed of a fall through the fluid's extent H along g, as a floor of the
 /// speed scale (0 otherwise). A column at rest under gravity starts at zero
@@ -159,6 +172,8 @@ impl Simulation {
         };
         let solver = make_solver(&case, case.pressure.solver)
             .map_err(|m| SetupError::Solver { file: file.to_string(), message: m })?;
+        let mut particles = particles;
+        density_of_initial_pressure(solver.as_ref(), &mut particles);
         let t = case.time;
         let inflow = settings.open.inlet.as_ref().map_or(0.0, |b| b.profile.max_speed());
         let speed_hint = t.max_speed.unwrap_or(0.0).max(max_speed(&particles)).max(inflow).max(free_fall_speed(
@@ -217,6 +232,9 @@ impl Simulation {
                 .into());
         }
         self.stepper.solver = make_solver(&self.case, kind)?;
+        if self.step == 0 {
+            density_of_initial_pressure(self.stepper.solver.as_ref(), &mut self.particles);
+        }
         Ok(())
     }
 

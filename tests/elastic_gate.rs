@@ -80,7 +80,7 @@ fn the_gate_opens_as_in_the_experiment_over_its_first_40_ms() {
     let src = case_text()
         .replace("dx = 0.001\n", "dx = 0.00125\n")
         .replace("-0.006", "-0.005")
-        .replace("0.806", "0.805")
+        .replace("1.006", "1.005")
         .replace("vtk = true", "vtk = false");
     let mut sim = build(&src);
     assert_eq!(sim.case.particles.dx, 0.00125, "the coarse lattice");
@@ -92,7 +92,8 @@ fn the_gate_opens_as_in_the_experiment_over_its_first_40_ms() {
 }
 
 /// The shipped case (Δx = 1 mm) over the experiment's 0.4 s: every point
-/// within 20 % of the horizontal peak. `cargo test --release --test
+/// within 20 % of the horizontal peak. Expected to fail: in session 15's run
+/// the gate closed too early, −18.2 mm (39 % of the peak) at 0.24 s. `cargo test --release --test
 /// elastic_gate -- --ignored --nocapture`.
 #[test]
 #[ignore = "full resolution: about 40 min on 2 cores"]

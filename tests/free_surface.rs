@@ -132,3 +132,34 @@ fn extrapolated_walls_continue_the_hydrostatic_pressure() {
     assert!(worst[0] < 0.01, "extrapolated: {}", worst[0]);
     assert!(worst[1] > 0.02, "rows: {}", worst[1]);
 }
+
+/// The weakly compressible step starts the column at the density of its
+/// initial (hydrostatic) pressure, so it does not first fall into its own
+/// compression: over 20 ms its largest speed stays under 0.3 of that of the
+/// same column started at ρ0 (measured: 2.9 against 11.5 mm/s).
+#[test]
+fn wcsph_starts_at_the_density_of_its_initial_pressure() {
+    let wc = |pressure: &str| {
+        column("rows")
+            .replace("solver = \"cg\"\nfree_surface = true", "solver = \"wcsph\"\nclamp_negative = true")
+            .replace("y = [0.0, 3e-2]\n", &format!("y = [0.0, 3e-2]\npressure = \"{pressure}\"\n"))
+            .replace("t_end = 0.1", "t_end = 0.02\nmax_speed = 1.0")
+    };
+    let mut hydro = build(&wc("1000 * 9.81 * (0.03 - y)"));
+    let p = &hydro.particles;
+    let i = (0..p.len()).find(|&i| p.kind_of(i) == Kind::Fluid).unwrap();
+    // Linear EOS, c0 = 10 × max_speed: ρ = ρ0 + P/c0².
+    let want = 1000.0 + p.p[i] / 100.0;
+    assert!((p.rho[i] - want).abs() < 1e-9 && p.p[i] > 0.0, "ρ = {}, want {want}", p.rho[i]);
+    let mut flat = build(&wc("0"));
+    let mut speeds = Vec::new();
+    for sim in [&mut hydro, &mut flat] {
+        sim.advance_to(0.02, |_| {}).expect("runs");
+        speeds.push(sim.max_speed());
+    }
+    println!(
+        "largest speed after 20 ms: {:.3e} m/s from the hydrostatic density, {:.3e} from ρ0",
+        speeds[0], speeds[1]
+    );
+    assert!(speeds[0] < 0.3 * speeds[1], "{speeds:?}");
+}

@@ -38,6 +38,17 @@ impl EquationOfState {
             EosKind::Tait { gamma } => c2 * rho0 / gamma * ((rho / rho0).powf(gamma) - 1.0),
         }
     }
+
+    /// The density whose pressure is `p`: the inverse of [`Self::pressure`],
+    /// to start a run at a given pressure field (a hydrostatic column).
+    #[inline]
+    pub fn density(&self, p: f64, rho0: f64) -> f64 {
+        let c2 = self.sound_speed * self.sound_speed;
+        match self.kind {
+            EosKind::Linear => rho0 + p / c2,
+            EosKind::Tait { gamma } => rho0 * (1.0 + gamma * p / (c2 * rho0)).powf(1.0 / gamma),
+        }
+    }
 }
 
 /// The weakly compressible pressure step.
@@ -75,5 +86,10 @@ mod tests {
         let slope = (tait.pressure(1000.0 + e, 1000.0) - tait.pressure(1000.0 - e, 1000.0)) / (2.0 * e);
         assert!((slope - 100.0).abs() < 1e-4, "{slope}");
         assert_eq!(tait.pressure(1000.0, 1000.0), 0.0);
+        // density() inverts pressure().
+        for e in [lin, tait] {
+            let rho = e.density(250.0, 1000.0);
+            assert!((e.pressure(rho, 1000.0) - 250.0).abs() < 1e-9, "{e:?}");
+        }
     }
 }
