@@ -113,6 +113,8 @@ pub struct Scratch {
     vol_carried: Vec<f64>,
     pr2: Vec<f64>,
     vol0: Vec<f64>,
+    /// The weakly compressible step with extrapolated walls: the pressures, the walls' extrapolated.
+    wall_p: Vec<f64>,
 }
 
 /// The reference-configuration neighbours of total-Lagrangian solids, on
@@ -414,6 +416,8 @@ impl Stepper {
             }
             let g = self.settings.body_force.at(t);
             let open = &self.settings.open;
+            // Extrapolated walls in the projection (not the weakly compressible step).
+            let projection_walls = self.settings.extrapolated_walls && self.solver.equation_of_state().is_none();
             for i in 0..n {
                 if p.fixed[i] != 0 {
                     s.u_t[i] = 0.0;
@@ -424,7 +428,7 @@ impl Stepper {
                 } else if p.kind[i] == Kind::Inlet as u32 {
                     // The inlet's prescribed velocity at t^{n+1} (eq. 30 and its profile).
                     [s.u_t[i], s.v_t[i]] = open.inlet_velocity(p, i, t + dt, &s.inlet_shape);
-                } else if self.settings.extrapolated_walls && p.kind[i] == Kind::Wall as u32 {
+                } else if projection_walls && p.kind[i] == Kind::Wall as u32 {
                     // Extrapolated walls: provisional as if fluid at rest relative to the wall
                     // (boundary::walls); the correction gives them back their own velocity.
                     s.u_t[i] = p.u[i] + dt * g[0];
@@ -548,6 +552,24 @@ impl Stepper {
                 if clamp && !p.is_solid(i) {
                     p.p[i] = p.p[i].max(0.0);
                 }
+            }
+            if self.settings.extrapolated_walls {
+                // The walls' pressure from the fluid's (walls::extrapolated_pressure).
+                let c = Ctx { p, nl: &self.nl, pairs: &self.pairs };
+                let (wall, rho_t) = (Kind::Wall as u32, &s.rho_t);
+                s.wall_p.resize(n, 0.0);
+                gather(&self.nl, &mut s.wall_p, |a, row| {
+                    if c.p.kind[a] == wall {
+                        walls::extrapolated_pressure(&c, &c.p.p, rho_t, g_now, a, row).max(if clamp {
+                            0.0
+                        } else {
+                            f64::NEG_INFINITY
+                        })
+                    } else {
+                        c.p.p[a]
+                    }
+                });
+                p.p.copy_from_slice(&s.wall_p);
             }
             check_finite(step, t, "pressure", p, &[("pressure", &p.p)])?;
             SolveStats { iterations: 0, relative_residual: 0.0, converged: true }

@@ -108,13 +108,21 @@ fn a_column_at_rest_keeps_the_hydrostatic_pressure() {
 /// the hydrostatic field continued into the wall to within 1 % of ρ g H
 /// (measured 0.74 %); as rows of the fluid's equation it falls off across
 /// the wall (measured 28 %), the reason for the `extrapolated` option
-/// (boundary/walls.rs).
+/// (boundary/walls.rs). The weakly compressible step's explicit
+/// extrapolation, from the hydrostatic start, also within 1 % (measured 0.05 %).
 #[test]
 fn extrapolated_walls_continue_the_hydrostatic_pressure() {
     let scale = 1000.0 * 9.81 * 0.0295;
     let mut worst = Vec::new();
-    for walls in ["extrapolated", "rows"] {
-        let mut sim = build(&column(walls));
+    // The weakly compressible step, started at the hydrostatic density, extrapolates them explicitly.
+    let wcsph = column("extrapolated")
+        .replace("solver = \"cg\"\nfree_surface = true", "solver = \"wcsph\"")
+        .replace("y = [0.0, 3e-2]\n", "y = [0.0, 3e-2]\npressure = \"1000 * 9.81 * (0.0295 - y)\"\n")
+        .replace("t_end = 0.1", "t_end = 0.1\nmax_speed = 1.0");
+    for (walls, src) in
+        [("extrapolated", column("extrapolated")), ("rows", column("rows")), ("wcsph, extrapolated", wcsph)]
+    {
+        let mut sim = build(&src);
         let dt = sim.next_dt();
         sim.step_once(dt).expect("steps");
         let p = &sim.particles;
@@ -131,6 +139,7 @@ fn extrapolated_walls_continue_the_hydrostatic_pressure() {
     }
     assert!(worst[0] < 0.01, "extrapolated: {}", worst[0]);
     assert!(worst[1] > 0.02, "rows: {}", worst[1]);
+    assert!(worst[2] < 0.01, "wcsph, extrapolated: {}", worst[2]);
 }
 
 /// The weakly compressible step starts the column at the density of its

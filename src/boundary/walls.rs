@@ -60,6 +60,36 @@ pub fn extrapolation_coefficients(p: &Particles, neighbours: &[u32], coeff: &mut
     }
 }
 
+/// The weakly compressible step's wall pressure with `[walls] pressure =
+/// "extrapolated"`, explicit (Adami, Hu & Adams 2012, eq. 27, their own
+/// setting): P_w = Σ_f W_wf (P_f + ρ_f g·(x_w − x_f)) / Σ_f W_wf over the
+/// liquid neighbours f; 0 without any. Walls whose pressure came from their
+/// own carried density started at P = 0 under a hydrostatic column: the
+/// column fell free onto its floor for the first milliseconds.
+pub fn extrapolated_pressure(
+    c: &crate::physics::Ctx,
+    pressure: &[f64],
+    rho: &[f64],
+    g: [f64; 2],
+    w: usize,
+    row: std::ops::Range<usize>,
+) -> f64 {
+    let p = c.p;
+    let (mut sw, mut sp) = (0.0, 0.0);
+    for k in row {
+        let f = c.nl.indices[k] as usize;
+        if !p.is_liquid(f) {
+            continue;
+        }
+        let wk = c.pairs.w[k];
+        // sep(w, f) = x_w − x_f.
+        let (dx, dy) = c.pairs.sep(w, f);
+        sw += wk;
+        sp += wk * (pressure[f] + rho[f] * (g[0] * dx + g[1] * dy));
+    }
+    if sw > 0.0 { sp / sw } else { 0.0 }
+}
+
 /// The right-hand side Σ_f B_wf ρ̃_f g·(x_w − x_f) of wall w's extrapolation row
 /// (see [`extrapolation_coefficients`]); None when no liquid is in its support.
 pub fn extrapolation_rhs(

@@ -352,10 +352,11 @@ pub struct WallSettings {
     /// Cap of the ghost-velocity factor β (eq. 29); Morris et al. 1997 use 1.5.
     #[serde(default = "beta_max")]
     pub beta_max: f64,
-    /// The walls' pressure in the projection (boundary/walls.rs): `"rows"`
-    /// (default), rows of the fluid's PPE; `"extrapolated"`, the fluid's
-    /// pressure continued hydrostatically into the wall (Adami et al. 2012),
-    /// for free surfaces under gravity.
+    /// The walls' pressure (boundary/walls.rs): `"rows"` (default), rows of
+    /// the fluid's PPE, or in the weakly compressible step the equation of
+    /// state of their carried density; `"extrapolated"`, the fluid's pressure
+    /// continued hydrostatically into the wall (Adami et al. 2012; implicit,
+    /// in the PPE, or explicit), for free surfaces under gravity.
     #[serde(default)]
     pub pressure: WallPressureSpec,
 }
