@@ -96,7 +96,7 @@ fn the_gate_opens_as_in_the_experiment_over_its_first_40_ms() {
 /// the gate closed too early, −18.2 mm (39 % of the peak) at 0.24 s. `cargo test --release --test
 /// elastic_gate -- --ignored --nocapture`.
 #[test]
-#[ignore = "full resolution: about 40 min on 2 cores"]
+#[ignore = "full resolution: about 20 min on 2 cores"]
 fn the_gate_follows_the_experiment_within_20_percent_of_its_peak() {
     let mut sim = build(&case_text());
     let e = errors(&mut sim, 0.4);
