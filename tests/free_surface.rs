@@ -83,7 +83,7 @@ fn row_pressure(sim: &Simulation, y: f64, hgt: f64) -> (f64, f64) {
 /// fall over that time (measured: 4.0 mm/s at h = 1.2 Δx, as here; 1.1 mm/s at
 /// h = Δx; the largest speeds are the surface's corners at the walls). Longer runs are not stable yet: the surface's corner at a wall
 /// creeps into the wall (−4 mm/s by 0.22 s) and the run blows up at 0.26 s
-/// (README, Status).
+/// (measured at h = Δx; README, Status).
 #[test]
 fn a_column_at_rest_keeps_the_hydrostatic_pressure() {
     let mut sim = build(&column("extrapolated"));
