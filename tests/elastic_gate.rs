@@ -105,3 +105,55 @@ fn the_gate_follows_the_experiment_within_20_percent_of_its_peak() {
     println!("largest |dx − experiment| {worst:.5} m = {:.1} % of the peak", 100.0 * worst / PEAK_DX);
     assert!(worst < 0.2 * PEAK_DX, "dx off by up to {worst} m");
 }
+
+/// A published SPH curve (t, d) from `tools/data/` (header lines start with `#`).
+fn published(name: &str) -> Vec<(f64, f64)> {
+    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("tools/data").join(name);
+    let text = std::fs::read_to_string(&path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+    text.lines()
+        .filter(|l| !l.starts_with('#') && !l.starts_with("t_s"))
+        .map(|l| {
+            let (t, d) = l.split_once(',').expect("t,d");
+            (t.trim().parse().unwrap(), d.trim().parse().unwrap())
+        })
+        .collect()
+}
+
+/// SPHinXsys' rubber (E = 7.8 MPa, ν = 0.47) at Δx = 1 mm against Khayyer et
+/// al.'s (2018) ISPH-SPH result (digitized second-hand, `tools/data/`) from
+/// 0.02 s to 0.38 s, every 20 ms of their curve: within 5 % of the
+/// experiment's peak (2.3 mm). A regression bound, not issue 8's: session
+/// 15's run of this variant was within 1.6 mm (3.4 %) of their dx and 0.7 mm
+/// of their dy, while both published curves are 26 % and 33 % (Yang et al.
+/// 2012) of the peak off the experiment (`tools/gate_compare.py --published`).
+/// `cargo test --release --test elastic_gate -- --ignored --nocapture`.
+#[test]
+#[ignore = "full resolution: about 20 min on 2 cores"]
+fn the_softer_gate_follows_the_published_isph_sph_curve_within_5_percent() {
+    let src = case_text()
+        .replace("shear_modulus = 4.2857142857e6", "shear_modulus = 2.6530612245e6")
+        .replace("bulk_modulus = 2.0e7", "bulk_modulus = 4.3333333333e7")
+        .replace("vtk = true", "vtk = false");
+    let mut sim = build(&src);
+    let id = sim.particles.id[tip(&sim)];
+    let curve = published("gate_khayyer2018_isph_sph_tip_x.csv");
+    let mut worst: f64 = 0.0;
+    let mut checked = 0;
+    let mut next = 0.02;
+    for &(t, d) in curve.iter().filter(|&&(t, _)| (0.02..=0.38).contains(&t)) {
+        if t < next {
+            continue;
+        }
+        next = t + 0.02;
+        sim.advance_to(t, |_| {}).expect("the gate runs");
+        let p = &sim.particles;
+        let i = (0..p.len()).find(|&i| p.id[i] == id).unwrap();
+        let dx = p.x[i] - p.x0[i];
+        println!("t = {t:.4} s: dx = {dx:.5} m, Khayyer et al. {d:.5} m, difference {:+.5} m", dx - d);
+        worst = worst.max((dx - d).abs());
+        checked += 1;
+    }
+    assert!(checked >= 15, "{checked} points");
+    println!("largest |dx − published| {worst:.5} m = {:.1} % of the peak", 100.0 * worst / PEAK_DX);
+    assert!(worst < 0.05 * PEAK_DX, "dx off the published curve by up to {worst} m");
+}

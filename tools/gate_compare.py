@@ -12,8 +12,15 @@ displacement_experiment.csv, or --reference-dir). At each experimental time
 the summary is the largest |difference| over the points as a fraction of the
 experiment's peak (0.046 m for dx: issue 8's bound is 20 % of it), and the
 run's own peak and its time.
+With --published it also reads the published SPH results of tools/data/
+(gate_<name>_tip_{x,y}.csv: Khayyer et al. 2018 ISPH-SPH, Yang et al. 2012
+SPH-FEM, digitized second-hand) and prints, for each, its own largest
+difference from the experiment (the same measure as the run's, so the bound
+can be read against what published codes reach) and the run's largest
+difference from it over 0 <= t <= t-max, at the published curve's points.
 With --png (needs matplotlib; skipped with a message when it is missing) it
-overlays the runs on the experimental points, dx and dy in two panels.
+overlays the runs on the experimental points, dx and dy in two panels (and
+the published curves, dashed, with --published).
 Standard library only otherwise.
 """
 import argparse
@@ -24,6 +31,20 @@ import sys
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 DEFAULT_REF = os.path.normpath(os.path.join(HERE, "..", "..", "shared", "reference"))
+PUBLISHED_DIR = os.path.join(HERE, "data")
+
+
+def published(comp):
+    """[(name, t, d)] of the published curves in tools/data/ for component comp."""
+    suffix = f"_tip_{comp}.csv"
+    out = []
+    for f in sorted(os.listdir(PUBLISHED_DIR)):
+        if f.startswith("gate_") and f.endswith(suffix):
+            t, d = read_csv(os.path.join(PUBLISHED_DIR, f), ["t_s", f"tip_d{comp}_m"])
+            out.append((f[len("gate_"):-len(suffix)], t, d))
+    if not out:
+        fail(f"no gate_*{suffix} in {PUBLISHED_DIR}")
+    return out
 
 
 def fail(msg):
@@ -85,6 +106,8 @@ def main():
     ap.add_argument("--t-max", type=float, default=0.4)
     ap.add_argument("--label", action="append", help="one per run (default: the folder names)")
     ap.add_argument("--reference-dir", default=DEFAULT_REF)
+    ap.add_argument("--published", action="store_true",
+                    help="also compare with the published SPH results in tools/data/")
     ap.add_argument("--png", help="write the overlay here")
     a = ap.parse_args()
     labels = a.label or [os.path.basename(os.path.normpath(r)) for r in a.runs]
@@ -94,6 +117,14 @@ def main():
     for comp, col in (("x", "tip_dx_m"), ("y", "tip_dy_m")):
         path = os.path.join(a.reference_dir, f"antoci2007_gate_tip_{comp}_displacement_experiment.csv")
         ref[comp] = read_csv(path, ["t_s", col])
+    pubs = {c: published(c) for c in ("x", "y")} if a.published else {}
+    for comp, curves in pubs.items():
+        rt, ry = ref[comp]
+        for name, pt, py in curves:
+            _, worst, _ = compare(pt, py, rt, ry, a.t_max)
+            tp, yp = max(zip(pt, py), key=lambda q: q[1])
+            print(f"published {name}: d{comp} peak {yp:.5f} m at t = {tp:.4f} s; largest |pub - exp| "
+                  f"{worst:.5f} m = {100 * worst / max(ry):.1f} % of the experiment's peak")
     series = []
     for run, label in zip(a.runs, labels):
         path = os.path.join(run, f"tracer_{a.tracer}.csv")
@@ -118,6 +149,12 @@ def main():
                 note = f" ({outside} point(s) beyond the run's end left out)" if outside else ""
                 print(f"  d{comp}: largest |run - exp| {worst:.5f} m = {100 * worst / peak_ref:.1f} % of the "
                       f"experiment's peak{note}")
+            for name, pt, py in pubs.get(comp, []):
+                pts, worst, _ = compare(t, y, pt, py, a.t_max)
+                if worst is None:
+                    continue
+                print(f"  d{comp}: largest |run - {name}| {worst:.5f} m = {100 * worst / peak_ref:.1f} % of the "
+                      f"experiment's peak")
     if a.png:
         try:
             import matplotlib
@@ -130,6 +167,8 @@ def main():
         for ax, comp, k in ((axes[0], "x", 2), (axes[1], "y", 3)):
             rt, ry = ref[comp]
             ax.plot(rt, ry, "ko", label="experiment (Antoci et al. 2007)")
+            for name, pt, py in pubs.get(comp, []):
+                ax.plot(pt, py, "--", lw=1, label=name)
             for s in series:
                 ax.plot(s[1], s[k], label=s[0])
             ax.set_xlim(0, a.t_max)
