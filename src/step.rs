@@ -705,6 +705,8 @@ impl Stepper {
             gather(&self.nl, &mut s.u_hat, |a, row| {
                 if c.p.fixed[a] != 0 || (tl && c.p.is_solid(a) && !coupled) {
                     [0.0, 0.0]
+                } else if tl && c.p.is_solid(a) && difference {
+                    pressure_gradient::pressure_velocity_difference(&c, &c.p.mass, pr, rho_t, dt, a, row)
                 } else if tl && c.p.is_solid(a) {
                     pressure_gradient::pressure_velocity(&c, None, (&c.p.mass, pr2), (pr, rho_t), dt, a, row)
                 } else if c.p.is_solid(a) {

@@ -265,3 +265,103 @@ fn tip_within_10_percent(name: &str, t_from: f64, ref_amp: f64, ref_freq: f64) {
     assert!((amp / ref_amp - 1.0).abs() < 0.10, "amplitude {amp}");
     assert!((freq / ref_freq - 1.0).abs() < 0.10, "frequency {freq}");
 }
+
+/// A clamped flag twice as fine as the fluid around it (Δx_s = 2.5 mm in
+/// 5 mm fluid, 8 layers, as FSI2's flag at the resolution its bending needs),
+/// in a short channel between a ramped parabolic inflow and an outlet at
+/// P = 0, single-rate, with `[pressure] gradient = "difference"`. With the
+/// flag's pressure velocity in the density-jump form of eq. 25 the channel's
+/// pressure level swung with growing amplitude (0.05, −7, +1e3, −1.7e5 Pa
+/// every third step) and the run blew up at step 38, the flag at 1e5 m/s:
+/// Σ_b m_b ∇W_ab/(ρ̃_a ρ̃_b) does not vanish on a solid particle whose
+/// neighbours come at two spacings, so the level pushed the flag. The
+/// difference form gives a level no force. Over 80 steps (1.1 ms) nothing
+/// may move faster than twice the inflow's peak, 1.5 U(t) (measured: the
+/// worst ratio 1.49; before the change, 8e22 within the 80 steps).
+#[test]
+fn a_flag_finer_than_the_fluid_between_an_inflow_and_an_outlet_stays_still() {
+    let src = r#"
+[materials.fluid]
+density = 1000.0
+viscosity = 1.0
+[materials.flag]
+density = 1000.0
+shear_modulus = 0.5e6
+bulk_modulus = 2.3333333333e6
+[particles]
+dx = 0.005
+h_over_dx = 1.2
+[inlet]
+material = "fluid"
+x = [-0.03, 0.0]
+y = [0.0, 0.2]
+velocity = { a = 1.0, ramp = 2.0 }
+profile = "parabolic"
+[outlet]
+material = "fluid"
+x = [0.4, 0.43]
+y = [0.0, 0.2]
+[[fluid]]
+material = "fluid"
+x = [0.0, 0.4]
+y = [0.0, 0.09]
+[[fluid]]
+material = "fluid"
+x = [0.0, 0.4]
+y = [0.11, 0.2]
+[[fluid]]
+material = "fluid"
+x = [0.0, 0.1]
+y = [0.09, 0.11]
+[[fluid]]
+material = "fluid"
+x = [0.3, 0.4]
+y = [0.09, 0.11]
+[[wall]]
+material = "fluid"
+x = [-0.05, 0.45]
+y = [-0.02, 0.0]
+[[wall]]
+material = "fluid"
+x = [-0.05, 0.45]
+y = [0.2, 0.22]
+[[solid]]
+name = "flag"
+material = "flag"
+x = [0.1, 0.3]
+y = [0.09, 0.11]
+dx = 0.0025
+clamp = [[0.1, 0.11, 0.09, 0.11]]
+[solid_numerics]
+formulation = "total-lagrangian"
+tl_gradient = "quadratic"
+[time]
+t_end = 1.0
+cfl = 0.25
+max_speed = 2.0
+[pressure]
+solver = "cg"
+gradient = "difference"
+[pressure.cg]
+method = "pcg"
+tolerance = 1e-10
+[output]
+vtk = false
+"#;
+    let case = sphfsi::case::parse(src, "flag_mix.toml").unwrap();
+    let mut sim = Simulation::new(case, "flag_mix.toml", src).unwrap();
+    let solids = (0..sim.particles.len()).filter(|&i| sim.particles.is_solid(i)).count();
+    assert_eq!(solids, 80 * 8, "the flag 8 layers thick");
+    let mut worst: f64 = 0.0;
+    for _ in 0..80 {
+        let dt = sim.next_dt();
+        sim.step_once(dt).unwrap();
+        let p = &sim.particles;
+        let t = sim.t;
+        let u_peak = 1.5 * 0.5 * (1.0 - (std::f64::consts::PI * t / 2.0).cos());
+        let fastest = (0..p.len()).map(|i| p.u[i].hypot(p.v[i])).fold(0.0, f64::max);
+        worst = worst.max(fastest / u_peak);
+    }
+    eprintln!("t = {:.3e} s: largest speed over the inflow's peak, at worst {worst:.3}", sim.t);
+    assert!(worst < 2.0, "largest speed {worst} times the inflow's peak");
+}

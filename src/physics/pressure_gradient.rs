@@ -7,7 +7,8 @@
 //! the term into Σ_b m_b (P_a/ρ̃_a² L_a + P_b/ρ̃_b² L_b) ∇_a W_ab (still
 //! antisymmetric in the pair, so momentum is conserved).
 //!
-//! `[pressure] gradient = "difference"` gives fluid particles instead
+//! `[pressure] gradient = "difference"` gives fluid particles, and the
+//! coupled solid particles of a total-Lagrangian body, instead
 //!
 //! û_a = −(Δt/ρ̃_a) Σ_b (m_b/ρ̃_b) (P_b − P_a) ∇_a W_ab,
 //!
@@ -20,8 +21,16 @@
 //! oscillation there fed on (README, Turek–Hron). The pair terms are then
 //! not antisymmetric: momentum is conserved only to the discretisation error.
 //!
-//! Pairs with a solid partner (fluid–solid and solid–solid, whichever form
-//! the fluid uses otherwise) take the density-jump form
+//! For the solid it matters where the solid is finer than the fluid around
+//! it: a solid particle's neighbours then come at two spacings, the sum
+//! Σ_b m_b ∇_a W_ab/(ρ̃_a ρ̃_b) of the density-jump form below does not
+//! vanish, and the level pushes the body. FSI2's flag at Δx_s = 2.5 mm in
+//! 5 mm fluid (session 15) blew up within 30 steps that way, the channel's
+//! level swinging with growing amplitude (tests/turek_hron.rs,
+//! `a_flag_finer_than_the_fluid_between_an_inflow_and_an_outlet_stays_still`).
+//!
+//! Otherwise pairs with a solid partner (fluid–solid and solid–solid, in the
+//! symmetric form) take the density-jump form
 //!
 //! û_a = −Δt Σ_b m_b (P_a + P_b)/(ρ̃_a ρ̃_b) ∇_a W_ab
 //!
