@@ -464,7 +464,7 @@ impl Stepper {
                 &num,
                 &s.sound,
                 &s.held,
-                (dt, substeps, coupled),
+                (dt, substeps, coupled, self.settings.difference_gradient),
                 &mut s.u_t,
                 &mut s.v_t,
             );

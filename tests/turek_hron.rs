@@ -280,6 +280,24 @@ fn tip_within_10_percent(name: &str, t_from: f64, ref_amp: f64, ref_freq: f64) {
 /// worst ratio 1.49; before the change, 8e22 within the 80 steps).
 #[test]
 fn a_flag_finer_than_the_fluid_between_an_inflow_and_an_outlet_stays_still() {
+    let worst = finer_flag(false, 80);
+    assert!(worst < 2.0, "largest speed {worst} times the inflow's peak");
+}
+
+/// The same, multi-rate (28 sub-steps per step of 0.375 ms): the predictor's
+/// held pressure acceleration a_Pⁿ (multirate.rs) in the density-jump form
+/// made the flag's speed grow fourfold per step, to 1.7 m/s by 5.5 ms, and
+/// the run blew up at step 122; with the difference form, over 30 steps
+/// (11 ms) the worst ratio is 1.49, and a 0.1 s run follows the inflow.
+#[test]
+fn a_finer_flag_stays_still_multirate_too() {
+    let worst = finer_flag(true, 30);
+    assert!(worst < 2.0, "largest speed {worst} times the inflow's peak");
+}
+
+/// The largest speed over the inflow's peak 1.5 U(t) in `steps` steps of the
+/// finer-flag channel.
+fn finer_flag(multirate: bool, steps: usize) -> f64 {
     let src = r#"
 [materials.fluid]
 density = 1000.0
@@ -339,6 +357,8 @@ tl_gradient = "quadratic"
 t_end = 1.0
 cfl = 0.25
 max_speed = 2.0
+multirate = MULTIRATE
+max_substeps = 60
 [pressure]
 solver = "cg"
 gradient = "difference"
@@ -347,13 +367,15 @@ method = "pcg"
 tolerance = 1e-10
 [output]
 vtk = false
-"#;
+"#
+    .replace("MULTIRATE", if multirate { "true" } else { "false" });
+    let src = &src[..];
     let case = sphfsi::case::parse(src, "flag_mix.toml").unwrap();
     let mut sim = Simulation::new(case, "flag_mix.toml", src).unwrap();
     let solids = (0..sim.particles.len()).filter(|&i| sim.particles.is_solid(i)).count();
     assert_eq!(solids, 80 * 8, "the flag 8 layers thick");
     let mut worst: f64 = 0.0;
-    for _ in 0..80 {
+    for _ in 0..steps {
         let dt = sim.next_dt();
         sim.step_once(dt).unwrap();
         let p = &sim.particles;
@@ -363,5 +385,5 @@ vtk = false
         worst = worst.max(fastest / u_peak);
     }
     eprintln!("t = {:.3e} s: largest speed over the inflow's peak, at worst {worst:.3}", sim.t);
-    assert!(worst < 2.0, "largest speed {worst} times the inflow's peak");
+    worst
 }

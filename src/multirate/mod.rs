@@ -299,7 +299,8 @@ impl SubSteps {
     /// the solids' sound speed for the artificial viscosity, `nl`/`pairs` the
     /// step's (current) neighbours. `coupled`: the solids share the PPE with
     /// a fluid; solids alone hold no pressure (their stress is all in the
-    /// elastic force), so a_P = 0 and ũ = ū. `p` is not changed.
+    /// elastic force), so a_P = 0 and ũ = ū. `difference`: a_P in the
+    /// difference form (`physics::pressure_gradient`). `p` is not changed.
     #[allow(clippy::too_many_arguments)] // the inputs of one sub-cycle, each a separate array
     pub fn predict(
         &mut self,
@@ -311,7 +312,7 @@ impl SubSteps {
         num: &SolidNumerics,
         sound: &[f64],
         held: &[[f64; 2]],
-        (dt, substeps, coupled): (f64, u32, bool),
+        (dt, substeps, coupled, difference): (f64, u32, bool, bool),
         u_t: &mut [f64],
         v_t: &mut [f64],
     ) {
@@ -336,8 +337,9 @@ impl SubSteps {
         self.held.clear();
         self.held.extend(c.global.iter().map(|&i| held[i]));
 
-        // The held pressure acceleration a_Pⁿ = −∇Pⁿ/ρⁿ (eq. 25 over Δt = 1),
-        // over all the particle's neighbours (fluid included).
+        // The held pressure acceleration a_Pⁿ = −∇Pⁿ/ρⁿ (eq. 25 over Δt = 1, or
+        // the difference form with `[pressure] gradient = "difference"`, as the
+        // correction's), over all the particle's neighbours (fluid included).
         {
             let ctx = Ctx { p, nl, pairs };
             pressure_gradient::pressure_over_rho2(&p.p, &p.rho, &mut self.pr2);
@@ -348,7 +350,11 @@ impl SubSteps {
                 let a = g[j];
                 if coupled && substepped(p, a) {
                     let row = nl.offsets[a] as usize..nl.offsets[a + 1] as usize;
-                    *o = pressure_gradient::pressure_velocity(&ctx, None, (&p.mass, pr2), (&p.p, &p.rho), 1.0, a, row);
+                    *o = if difference {
+                        pressure_gradient::pressure_velocity_difference(&ctx, &p.mass, &p.p, &p.rho, 1.0, a, row)
+                    } else {
+                        pressure_gradient::pressure_velocity(&ctx, None, (&p.mass, pr2), (&p.p, &p.rho), 1.0, a, row)
+                    };
                 }
             });
         }
