@@ -126,6 +126,11 @@ fn published(name: &str) -> Vec<(f64, f64)> {
 /// 15's run of this variant was within 1.6 mm (3.4 %) of their dx and 0.7 mm
 /// of their dy, while both published curves are 26 % and 33 % (Yang et al.
 /// 2012) of the peak off the experiment (`tools/gate_compare.py --published`).
+/// Session 16's run of this test failed: within 1.6 mm at each of the 12
+/// points to 0.308 s, it blew up at t = 0.332 s (step 29 427, a gate
+/// particle; the steps had shrunk to a quarter of the CLI run's, 29 427
+/// against ≈ 5800 by then), after 100 min on a shared core. Session 15's CLI
+/// run of the same rubber, with the end wall at 0.8 m, reached 0.385 s.
 /// `cargo test --release --test elastic_gate -- --ignored --nocapture`.
 #[test]
 #[ignore = "full resolution: about 20 min on 2 cores"]
