@@ -94,7 +94,7 @@ pub fn pressure_velocity(
     [-dt * sx, -dt * sy]
 }
 
-/// û of fluid particle `a` by the difference form (module docs).
+/// û of fluid particle `a`, or of a coupled total-Lagrangian solid one, by the difference form (module docs).
 pub fn pressure_velocity_difference(
     c: &Ctx,
     mass: &[f64],
