@@ -129,8 +129,11 @@ fn published(name: &str) -> Vec<(f64, f64)> {
 /// Session 16's run of this test failed: within 1.6 mm at each of the 12
 /// points to 0.308 s, it blew up at t = 0.332 s (step 29 427, a gate
 /// particle; the steps had shrunk to a quarter of the CLI run's, 29 427
-/// against ≈ 5800 by then), after 100 min on a shared core. Session 15's CLI
-/// run of the same rubber, with the end wall at 0.8 m, reached 0.385 s.
+/// against ≈ 5800 by then), after 100 min on a shared core. The CLI run of
+/// the same case (`sphfsi run`, outputs every 5 ms) reached 0.4 s in 6960
+/// steps, within 1.59 mm (3.4 %) of the curve: the two differ only in where
+/// steps are shortened to land on a time, so the case is marginal somewhere
+/// past 0.3 s (not diagnosed).
 /// `cargo test --release --test elastic_gate -- --ignored --nocapture`.
 #[test]
 #[ignore = "full resolution: about 20 min on 2 cores"]
