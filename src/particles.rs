@@ -208,6 +208,20 @@ impl Particles {
         }
     }
 
+    /// Sets `self` to the particles `idx` of `src`, in that order (its
+    /// buffers reused): `src.clone()` then a `retain` of `idx`, without the
+    /// copy of the others.
+    pub fn select_from(&mut self, src: &Particles, idx: &[usize]) {
+        for (dst, from) in self.f64_fields_mut().into_iter().zip(src.f64_fields()) {
+            dst.clear();
+            dst.extend(idx.iter().map(|&i| from[i]));
+        }
+        for (dst, from) in self.u32_fields_mut().into_iter().zip(src.u32_fields()) {
+            dst.clear();
+            dst.extend(idx.iter().map(|&i| from[i]));
+        }
+    }
+
     /// Keeps the particles with `keep[i]`, in their order.
     pub fn retain(&mut self, keep: &[bool]) {
         assert_eq!(keep.len(), self.len(), "mask length");

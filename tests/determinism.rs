@@ -71,3 +71,33 @@ fn mass_is_conserved_exactly() {
     assert_eq!(sim.particles.len(), n0);
     assert_eq!(sim.fluid_mass().to_bits(), m0.to_bits());
 }
+
+/// Two elastic bodies (the seed channel's walls: the table's sub-steps on
+/// open axes; the periodic channel between elastic walls: the general
+/// ones) sub-step one body per thread with 1 and 2 threads and with their
+/// loops over the pool with 3 (`multirate::SubSteps::inner`): the same
+/// particles, bit for bit.
+#[test]
+fn two_bodies_sub_step_alike_one_per_thread_and_over_the_pool() {
+    let case = |f: &str| {
+        std::fs::read_to_string(std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("cases").join(f)).unwrap()
+    };
+    let seed = case("pulsatile_channel.toml");
+    let walls =
+        case("poiseuille_elastic_walls.toml").replace("[time]\n", "[time]\nmultirate = true\nmax_substeps = 20\n");
+    for (src, steps) in [(seed, 12), (walls, 20)] {
+        let a = run_with_threads(1, &src, steps);
+        for threads in [2, 3] {
+            let b = run_with_threads(threads, &src, steps);
+            for (k, (fa, fb)) in a.f64_fields().iter().zip(b.f64_fields()).enumerate() {
+                let same = fa.iter().zip(fb).all(|(x, y)| x.to_bits() == y.to_bits());
+                let name = sphfsi::particles::F64_FIELDS[k].name;
+                assert!(same, "field {name} differs between 1 and {threads} threads");
+            }
+            assert_eq!(a.u32_fields(), b.u32_fields());
+        }
+        // The walls moved (the sub-steps ran): some solid is displaced from its reference position.
+        let moved = (0..a.len()).any(|i| a.is_solid(i) && (a.x[i] != a.x0[i] || a.y[i] != a.y0[i]));
+        assert!(moved, "no solid particle moved");
+    }
+}

@@ -22,8 +22,8 @@ use crate::physics::total_lagrangian;
 /// Per reference pair k = (a, b) of the compact solids, and per particle.
 #[derive(Default)]
 pub struct ElasticTable {
-    /// X_a − X_b.
-    dref: Vec<[f64; 2]>,
+    /// The reference positions X per particle.
+    xref: Vec<[f64; 2]>,
     /// g_ab (for F_a).
     g_ab: Vec<[f64; 2]>,
     /// V_b g_ba (for the force on a).
@@ -40,7 +40,8 @@ impl ElasticTable {
     /// weights [g_ab, g_ba] per pair.
     pub fn build(&mut self, p: &Particles, nl: &NeighbourList, pairs: &Pairs, qw: &[[f64; 4]]) {
         let m = p.len();
-        self.dref.clear();
+        self.xref.clear();
+        self.xref.extend(p.x0.iter().zip(&p.y0).map(|(&x, &y)| [x, y]));
         self.g_ab.clear();
         self.vg_ba.clear();
         self.vs_a.clear();
@@ -50,8 +51,7 @@ impl ElasticTable {
                 let b = nl.indices[k] as usize;
                 let [gab0, gab1, gba0, gba1] = qw[k];
                 let vb = p.mass[b] / p.rho0[b];
-                let (dx, dy) = pairs.sep(a, b);
-                self.dref.push([dx, dy]);
+                debug_assert_eq!(pairs.sep(a, b), (pairs.x[a] - pairs.x[b], pairs.y[a] - pairs.y[b]), "open axes");
                 self.g_ab.push([gab0, gab1]);
                 self.vg_ba.push([vb * gba0, vb * gba1]);
                 s[0] += gab0;
@@ -66,15 +66,19 @@ impl ElasticTable {
         self.inv_m.extend(p.mass.iter().map(|m| 1.0 / m));
     }
 
-    /// P_a of compact solid `a` at the positions (x, y), its pairs `row`.
+    /// P_a of compact solid `a` at the positions of `state` ([x, y, u, v]
+    /// per particle), its pairs `row`.
     #[inline]
-    pub fn pk1(&self, x: &[f64], y: &[f64], idx: &[u32], a: usize, row: std::ops::Range<usize>) -> [f64; 4] {
-        let (xa, ya) = (x[a], y[a]);
+    pub fn pk1(&self, state: &[[f64; 4]], idx: &[u32], a: usize, row: std::ops::Range<usize>) -> [f64; 4] {
+        let [xa, ya, _, _] = state[a];
+        let [xra, yra] = self.xref[a];
         let mut f = [1.0, 0.0, 0.0, 1.0];
-        for ((&b, d), g) in idx[row.clone()].iter().zip(&self.dref[row.clone()]).zip(&self.g_ab[row]) {
+        for (&b, g) in idx[row.clone()].iter().zip(&self.g_ab[row]) {
             let b = b as usize;
-            let ddx = (x[b] - xa) + d[0];
-            let ddy = (y[b] - ya) + d[1];
+            let [xb, yb, _, _] = state[b];
+            let [xrb, yrb] = self.xref[b];
+            let ddx = (xb - xa) + (xra - xrb);
+            let ddy = (yb - ya) + (yra - yrb);
             f[0] += ddx * g[0];
             f[1] += ddx * g[1];
             f[2] += ddy * g[0];
@@ -96,4 +100,24 @@ impl ElasticTable {
         let (pa, s) = (&pk1[a], self.vs_a[a]);
         [(pa[0] * s[0] + pa[1] * s[1] - ox) * self.inv_m[a], (pa[2] * s[0] + pa[3] * s[1] - oy) * self.inv_m[a]]
     }
+}
+
+/// The solid's artificial viscosity with its factors [A, B] frozen over the
+/// sub-steps (`super::frozen_viscosity`, whose sum this is), on open axes:
+/// x_ab = x_a − x_b from the current positions of `state` ([x, y, u, v] per
+/// particle), so no per-pair separation is stored.
+#[inline]
+pub fn frozen_viscosity(nl: &NeighbourList, ab: &[[f64; 2]], state: &[[f64; 4]], damping: f64, a: usize) -> [f64; 2] {
+    let [xa, ya, ua, va] = state[a];
+    let (mut ax, mut ay) = (0.0, 0.0);
+    let row = nl.offsets[a] as usize..nl.offsets[a + 1] as usize;
+    for (&b, &[fa, fb]) in nl.indices[row.clone()].iter().zip(&ab[row]) {
+        let [xb, yb, ub, vb] = state[b as usize];
+        let (dx, dy) = (xa - xb, ya - yb);
+        let v = ((ua - ub) * dx + (va - vb) * dy).min(0.0);
+        let t = -fa * v + fb * v * v;
+        ax -= t * dx;
+        ay -= t * dy;
+    }
+    [ax - damping * ua, ay - damping * va]
 }

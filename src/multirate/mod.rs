@@ -52,7 +52,7 @@
 mod kernels;
 
 use crate::neighbours::{Domain, NeighbourList};
-use crate::pairs::{Pairs, gather};
+use crate::pairs::Pairs;
 use crate::particles::Particles;
 use crate::physics::solid_momentum::{SolidNumerics, TlGradient};
 use crate::physics::{Ctx, pressure_gradient, total_lagrangian};
@@ -113,6 +113,9 @@ struct Compact {
     /// Per current pair: xⁿ_ab and the artificial viscosity's factors [A, B]
     /// (`frozen_viscosity`), in one array so that the sub-steps stream one.
     visc: Vec<[f64; 4]>,
+    /// The same factors alone, for the table's sub-steps (`kernels`), which
+    /// take x_ab from the current positions (only one of the two is filled).
+    visc_ab: Vec<[f64; 2]>,
 }
 
 /// Monaghan's artificial viscosity of the solid (`solid_momentum`,
@@ -211,14 +214,17 @@ fn compact_list(
     }
 }
 
-/// The solids' sub-steps of one step: the predictor with Pⁿ held
-/// (`predict`) and the final pass with P^{n+1} held (`finish`).
+/// One body's solids (one `block`) and the arrays of its sub-cycle. Bodies
+/// interact only through the fluid, whose forces are held over the
+/// sub-steps, so each body's sub-cycle is independent of the others': with
+/// several bodies (the seed channel's two walls) they run in parallel, one
+/// per thread, and their loops run sequentially (`SubSteps::inner`). Each
+/// particle's sums are the same in either arrangement (rows keep ascending
+/// particle order), so results do not depend on it, nor on the thread count.
 #[derive(Default)]
-pub struct SubSteps {
+struct Body {
     c: Compact,
-    local: Vec<u32>,
-    keep: Vec<bool>,
-    /// xⁿ, uⁿ of the compact solids.
+    /// xⁿ, uⁿ of the body's solids.
     x0: Vec<[f64; 4]>,
     /// The held acceleration of the current pass (held forces + pressure).
     a_const: Vec<[f64; 2]>,
@@ -228,10 +234,45 @@ pub struct SubSteps {
     defgrad: Vec<[f64; 4]>,
     acc: Vec<[f64; 2]>,
     pk1: Vec<[f64; 4]>,
-    /// [u, v, x − xⁿ, y − yⁿ] of the compact solids at the current sub-step.
+    /// [u, v, x − xⁿ, y − yⁿ] of the body's solids at the current sub-step
+    /// ([x, y, u, v] in the table's sub-steps, with `next` the next one's).
     state: Vec<[f64; 4]>,
+    next: Vec<[f64; 4]>,
     /// The elastic force's table of this step (quadratic gradient, open axes).
     table: Option<kernels::ElasticTable>,
+}
+
+/// `out[a] = f(a)` for every row `a`, over the pool (`par`) or on this thread:
+/// the same values either way.
+fn rows<T: Send>(par: bool, out: &mut [T], f: impl Fn(usize) -> T + Sync) {
+    if par {
+        out.par_iter_mut().enumerate().with_min_len(256).for_each(|(a, o)| *o = f(a));
+    } else {
+        for (a, o) in out.iter_mut().enumerate() {
+            *o = f(a);
+        }
+    }
+}
+
+/// `f` on every body: in parallel over the bodies unless the loops within
+/// each are (`inner`, `SubSteps::inner`).
+fn for_each_body(bodies: &mut [Body], inner: bool, f: impl Fn(&mut Body) + Sync + Send) {
+    if inner {
+        bodies.iter_mut().for_each(f);
+    } else {
+        bodies.par_iter_mut().for_each(f);
+    }
+}
+
+/// The solids' sub-steps of one step: the predictor with Pⁿ held
+/// (`predict`) and the final pass with P^{n+1} held (`finish`).
+#[derive(Default)]
+pub struct SubSteps {
+    bodies: Vec<Body>,
+    /// The bodies' blocks, ascending.
+    blocks: Vec<u32>,
+    /// Per particle: its index within its body (`u32::MAX` for non-solids).
+    local: Vec<u32>,
     num: Option<(SolidNumerics, Domain, TlGradient)>,
     substeps: u32,
     /// Whether the solids share the PPE with a fluid (a pressure is held);
@@ -244,7 +285,13 @@ pub struct SubSteps {
 }
 
 impl SubSteps {
-    /// Gathers the solids and their same-body pairs (`Compact`).
+    /// Loops within a body over the pool: when there are fewer bodies than
+    /// threads (one body: the flag, the gate); else the bodies are the parallel work.
+    fn inner(&self) -> bool {
+        self.bodies.len() < rayon::current_num_threads()
+    }
+
+    /// Gathers each body's solids and their same-body pairs (`Compact`).
     fn compact(
         &mut self,
         p: &Particles,
@@ -252,44 +299,58 @@ impl SubSteps {
         pairs: &Pairs,
         reference: &Reference,
         sound: &[f64],
-        num: &SolidNumerics,
+        (num, fast): (&SolidNumerics, bool),
     ) {
         let n = p.len();
-        let c = &mut self.c;
-        self.keep.clear();
-        self.keep.extend((0..n).map(|i| p.is_solid(i)));
-        c.global.clear();
-        c.global.extend((0..n).filter(|&i| self.keep[i]));
+        self.blocks.clear();
+        self.blocks.extend((0..n).filter(|&i| p.is_solid(i)).map(|i| p.block[i]));
+        self.blocks.sort_unstable();
+        self.blocks.dedup();
+        self.bodies.resize_with(self.blocks.len(), Default::default);
         self.local.clear();
         self.local.resize(n, u32::MAX);
-        for (j, &i) in c.global.iter().enumerate() {
-            self.local[i] = j as u32;
-        }
-        c.p.clone_from(p);
-        c.p.retain(&self.keep);
-        let same = |a: usize, b: usize| p.is_solid(b) && p.block[a] == p.block[b];
-        c.qweights.clear();
-        let (qw, quadratic) = (reference.qweights, reference.gradient == TlGradient::Quadratic);
-        let cq = &mut c.qweights;
-        let out = (&mut c.ref_nl, &mut c.ref_pairs);
-        compact_list(&c.global, (reference.nl, reference.pairs), &self.local, same, out, |k| {
-            if quadratic {
-                cq.push(qw[k]);
-            }
-        });
-        compact_list(&c.global, (nl, pairs), &self.local, same, (&mut c.nl, &mut c.pairs), |_| {});
-        c.bmat.clear();
-        c.bmat.extend(c.global.iter().map(|&i| reference.bmat.get(i).copied().unwrap_or([1.0, 0.0, 0.0, 1.0])));
-        c.sound.clear();
-        c.sound.extend(c.global.iter().map(|&i| sound[i]));
-        c.visc.clear();
-        for a in 0..c.global.len() {
-            for k in c.nl.offsets[a] as usize..c.nl.offsets[a + 1] as usize {
-                let [fa, fb] = viscosity_factors(&c.p, &c.nl, &c.pairs, &c.sound, num, a, k);
-                let (dx, dy) = c.pairs.sep(a, c.nl.indices[k] as usize);
-                c.visc.push([dx, dy, fa, fb]);
+        for (body, &blk) in self.bodies.iter_mut().zip(&self.blocks) {
+            let g = &mut body.c.global;
+            g.clear();
+            g.extend((0..n).filter(|&i| p.is_solid(i) && p.block[i] == blk));
+            for (j, &i) in g.iter().enumerate() {
+                self.local[i] = j as u32;
             }
         }
+        let (local, inner) = (&self.local, self.inner());
+        let each = |body: &mut Body| {
+            let c = &mut body.c;
+            c.p.select_from(p, &c.global);
+            let same = |a: usize, b: usize| p.is_solid(b) && p.block[a] == p.block[b];
+            c.qweights.clear();
+            let (qw, quadratic) = (reference.qweights, reference.gradient == TlGradient::Quadratic);
+            let cq = &mut c.qweights;
+            let out = (&mut c.ref_nl, &mut c.ref_pairs);
+            compact_list(&c.global, (reference.nl, reference.pairs), local, same, out, |k| {
+                if quadratic {
+                    cq.push(qw[k]);
+                }
+            });
+            compact_list(&c.global, (nl, pairs), local, same, (&mut c.nl, &mut c.pairs), |_| {});
+            c.bmat.clear();
+            c.bmat.extend(c.global.iter().map(|&i| reference.bmat.get(i).copied().unwrap_or([1.0, 0.0, 0.0, 1.0])));
+            c.sound.clear();
+            c.sound.extend(c.global.iter().map(|&i| sound[i]));
+            c.visc.clear();
+            c.visc_ab.clear();
+            for a in 0..c.global.len() {
+                for k in c.nl.offsets[a] as usize..c.nl.offsets[a + 1] as usize {
+                    let [fa, fb] = viscosity_factors(&c.p, &c.nl, &c.pairs, &c.sound, num, a, k);
+                    if fast {
+                        c.visc_ab.push([fa, fb]);
+                    } else {
+                        let (dx, dy) = c.pairs.sep(a, c.nl.indices[k] as usize);
+                        c.visc.push([dx, dy, fa, fb]);
+                    }
+                }
+            }
+        };
+        for_each_body(&mut self.bodies, inner, each);
     }
 
     /// The predictor: n sub-steps over Δt = `dt` with Pⁿ held, which give the
@@ -321,58 +382,62 @@ impl SubSteps {
         self.substeps = sub;
         self.coupled = coupled;
         self.num = Some((*num, *domain, reference.gradient));
-        self.compact(p, nl, pairs, reference, sound, num);
         let fast = reference.gradient == TlGradient::Quadratic && domain.periodic.iter().all(Option::is_none);
-        if fast {
-            let c = &self.c;
-            self.table.get_or_insert_with(Default::default).build(&c.p, &c.ref_nl, &c.ref_pairs, &c.qweights);
-        } else {
-            self.table = None;
-        }
-        let m = self.c.global.len();
-        self.pk1.resize(m, [0.0; 4]);
-        self.x0.clear();
-        let c = &self.c;
-        self.x0.extend((0..m).map(|j| [c.p.x[j], c.p.y[j], c.p.u[j], c.p.v[j]]));
-        self.held.clear();
-        self.held.extend(c.global.iter().map(|&i| held[i]));
-
+        self.compact(p, nl, pairs, reference, sound, (num, fast));
         // The held pressure acceleration a_Pⁿ = −∇Pⁿ/ρⁿ (eq. 25 over Δt = 1, or
         // the difference form with `[pressure] gradient = "difference"`, as the
         // correction's), over all the particle's neighbours (fluid included).
-        {
+        pressure_gradient::pressure_over_rho2(&p.p, &p.rho, &mut self.pr2);
+        let (inner, pr2) = (self.inner(), &self.pr2);
+        let setup = |body: &mut Body| {
+            let c = &body.c;
+            if fast {
+                body.table.get_or_insert_with(Default::default).build(&c.p, &c.ref_nl, &c.ref_pairs, &c.qweights);
+            } else {
+                body.table = None;
+            }
+            let m = c.global.len();
+            body.pk1.resize(m, [0.0; 4]);
+            body.x0.clear();
+            body.x0.extend((0..m).map(|j| [c.p.x[j], c.p.y[j], c.p.u[j], c.p.v[j]]));
+            body.held.clear();
+            body.held.extend(c.global.iter().map(|&i| held[i]));
             let ctx = Ctx { p, nl, pairs };
-            pressure_gradient::pressure_over_rho2(&p.p, &p.rho, &mut self.pr2);
-            let (g, pr2) = (&self.c.global, &self.pr2);
-            self.a_p.clear();
-            self.a_p.resize(m, [0.0; 2]);
-            self.a_p.par_iter_mut().enumerate().with_min_len(128).for_each(|(j, o)| {
+            let g = &c.global;
+            body.a_p.clear();
+            body.a_p.resize(m, [0.0; 2]);
+            rows(inner, &mut body.a_p, |j| {
                 let a = g[j];
-                if coupled && substepped(p, a) {
-                    let row = nl.offsets[a] as usize..nl.offsets[a + 1] as usize;
-                    *o = if difference {
-                        pressure_gradient::pressure_velocity_difference(&ctx, &p.mass, &p.p, &p.rho, 1.0, a, row)
-                    } else {
-                        pressure_gradient::pressure_velocity(&ctx, None, (&p.mass, pr2), (&p.p, &p.rho), 1.0, a, row)
-                    };
+                if !(coupled && substepped(p, a)) {
+                    return [0.0; 2];
+                }
+                let row = nl.offsets[a] as usize..nl.offsets[a + 1] as usize;
+                if difference {
+                    pressure_gradient::pressure_velocity_difference(&ctx, &p.mass, &p.p, &p.rho, 1.0, a, row)
+                } else {
+                    pressure_gradient::pressure_velocity(&ctx, None, (&p.mass, pr2), (&p.p, &p.rho), 1.0, a, row)
                 }
             });
-        }
-        self.a_const.clear();
-        self.a_const.extend(self.held.iter().zip(&self.a_p).map(|(h, a)| [h[0] + a[0], h[1] + a[1]]));
+            body.a_const.clear();
+            body.a_const.extend(body.held.iter().zip(&body.a_p).map(|(h, a)| [h[0] + a[0], h[1] + a[1]]));
+        };
+        for_each_body(&mut self.bodies, inner, setup);
         self.cycle(dt);
 
         // ũ = ū − c Δt a_Pⁿ; the held forces other than the pressure stay in it.
-        let (c, share) = (&self.c, self.share);
-        for j in 0..m {
-            if c.p.fixed[j] != 0 {
-                continue;
+        let share = self.share;
+        for body in &self.bodies {
+            let c = &body.c;
+            for j in 0..c.global.len() {
+                if c.p.fixed[j] != 0 {
+                    continue;
+                }
+                let i = c.global[j];
+                let [x0, y0, _, _] = body.x0[j];
+                let ap = body.a_p[j];
+                u_t[i] = (c.p.x[j] - x0) / dt - share * dt * ap[0];
+                v_t[i] = (c.p.y[j] - y0) / dt - share * dt * ap[1];
             }
-            let i = c.global[j];
-            let [x0, y0, _, _] = self.x0[j];
-            let ap = self.a_p[j];
-            u_t[i] = (c.p.x[j] - x0) / dt - share * dt * ap[0];
-            v_t[i] = (c.p.y[j] - y0) / dt - share * dt * ap[1];
         }
     }
 
@@ -384,73 +449,99 @@ impl SubSteps {
     /// predictor's sub-steps exactly, so its end state is taken as it is.
     pub fn finish(&mut self, p: &mut Particles, u_hat: &[[f64; 2]], dt: f64) {
         if self.coupled {
-            let c = &self.c;
-            self.a_const.clear();
-            self.a_const.extend(
-                c.global.iter().zip(&self.held).map(|(&i, h)| [h[0] + u_hat[i][0] / dt, h[1] + u_hat[i][1] / dt]),
-            );
+            for body in &mut self.bodies {
+                let c = &body.c;
+                body.a_const.clear();
+                body.a_const.extend(
+                    c.global.iter().zip(&body.held).map(|(&i, h)| [h[0] + u_hat[i][0] / dt, h[1] + u_hat[i][1] / dt]),
+                );
+            }
             self.cycle(dt);
         }
-        let c = &self.c;
-        for (j, &i) in c.global.iter().enumerate() {
-            if c.p.fixed[j] == 0 {
-                (p.x[i], p.y[i], p.u[i], p.v[i]) = (c.p.x[j], c.p.y[j], c.p.u[j], c.p.v[j]);
+        for body in &self.bodies {
+            let c = &body.c;
+            for (j, &i) in c.global.iter().enumerate() {
+                if c.p.fixed[j] == 0 {
+                    (p.x[i], p.y[i], p.u[i], p.v[i]) = (c.p.x[j], c.p.y[j], c.p.u[j], c.p.v[j]);
+                }
             }
         }
     }
 
-    /// n symplectic-Euler sub-steps of the compact solids from xⁿ, uⁿ over
-    /// Δt = `dt`, with `a_const` held: elastic force and artificial viscosity
+    /// n symplectic-Euler sub-steps of every body from xⁿ, uⁿ over Δt =
+    /// `dt`, with `a_const` held: elastic force and artificial viscosity
     /// recomputed per sub-step.
     fn cycle(&mut self, dt: f64) {
+        let Some(num) = self.num else { return };
+        let (sub, inner) = (self.substeps, self.inner());
         // On a worker thread of the pool: the sub-steps' ~10⁵ parallel loops
         // per step then fork there, instead of each being handed over from
         // the main thread (measured: 10 s of system time per 8·10⁴ sub-steps).
-        rayon::scope(|_| self.cycle_on_worker(dt));
+        rayon::scope(|_| for_each_body(&mut self.bodies, inner, |body| body.cycle(num, sub, inner, dt)));
     }
+}
 
-    fn cycle_on_worker(&mut self, dt: f64) {
-        let Some((num, domain, gradient)) = self.num else { return };
-        let sub = self.substeps;
+impl Body {
+    /// The sub-cycle of this body (`SubSteps::cycle`), its loops over the
+    /// pool when `par`.
+    fn cycle(&mut self, (num, domain, gradient): (SolidNumerics, Domain, TlGradient), sub: u32, par: bool, dt: f64) {
         let ddt = dt / sub as f64;
         let quadratic = gradient == TlGradient::Quadratic;
         let c = &mut self.c;
         let m = c.global.len();
-        for (j, x) in self.x0.iter().enumerate() {
-            (c.p.x[j], c.p.y[j], c.p.u[j], c.p.v[j]) = (x[0], x[1], x[2], x[3]);
-        }
         self.defgrad.resize(m, [1.0, 0.0, 0.0, 1.0]);
         self.acc.resize(m, [0.0; 2]);
         self.state.resize(m, [0.0; 4]);
+        let row = |nl: &NeighbourList, a: usize| nl.offsets[a] as usize..nl.offsets[a + 1] as usize;
+        if let Some(table) = &self.table {
+            // The table's sub-steps on the state [x, y, u, v], double-buffered:
+            // each sub-step is two gathers, the stresses and then the new
+            // state (symplectic Euler, as below), and no sequential pass.
+            self.next.resize(m, [0.0; 4]);
+            for (st, x) in self.state.iter_mut().zip(&self.x0) {
+                *st = *x;
+            }
+            let (rnl, cnl, ab, held, fixed) = (&c.ref_nl, &c.nl, &c.visc_ab, &self.a_const, &c.p.fixed);
+            for _ in 0..sub {
+                let state = &self.state;
+                rows(par, &mut self.pk1, |a| table.pk1(state, &rnl.indices, a, row(rnl, a)));
+                let pk1 = &self.pk1;
+                rows(par, &mut self.next, |a| {
+                    if fixed[a] != 0 {
+                        return state[a];
+                    }
+                    let el = table.acceleration(pk1, &rnl.indices, a, row(rnl, a));
+                    let av = kernels::frozen_viscosity(cnl, ab, state, num.damping, a);
+                    let (acc, h) = ([el[0] + av[0], el[1] + av[1]], held[a]);
+                    let [x, y, mut u, mut v] = state[a];
+                    u += ddt * (acc[0] + h[0]);
+                    v += ddt * (acc[1] + h[1]);
+                    [x + ddt * u, y + ddt * v, u, v]
+                });
+                std::mem::swap(&mut self.state, &mut self.next);
+            }
+            for (j, st) in self.state.iter().enumerate() {
+                [c.p.x[j], c.p.y[j], c.p.u[j], c.p.v[j]] = *st;
+            }
+            return;
+        }
+        for (j, x) in self.x0.iter().enumerate() {
+            (c.p.x[j], c.p.y[j], c.p.u[j], c.p.v[j]) = (x[0], x[1], x[2], x[3]);
+        }
         for _ in 0..sub {
             for (j, (st, x0)) in self.state.iter_mut().zip(&self.x0).enumerate() {
                 *st = [c.p.u[j], c.p.v[j], c.p.x[j] - x0[0], c.p.y[j] - x0[1]];
             }
             let state = &self.state;
-            if let Some(table) = &self.table {
-                let (x, y, idx, offs) = (&c.p.x, &c.p.y, &c.ref_nl.indices, &c.ref_nl.offsets);
-                self.pk1.par_iter_mut().enumerate().with_min_len(256).for_each(|(a, o)| {
-                    *o = table.pk1(x, y, idx, a, offs[a] as usize..offs[a + 1] as usize);
-                });
-                let pk1 = &self.pk1;
-                let (cp, cnl, visc) = (&c.p, &c.nl, &c.visc);
-                gather(&c.ref_nl, &mut self.acc, |a, row| {
-                    if cp.fixed[a] != 0 {
-                        return [0.0, 0.0];
-                    }
-                    let el = table.acceleration(pk1, idx, a, row);
-                    let av = frozen_viscosity(cnl, visc, state, &num, a);
-                    [el[0] + av[0], el[1] + av[1]]
-                });
-            } else {
+            {
                 let c0 = Ctx { p: &c.p, nl: &c.ref_nl, pairs: &c.ref_pairs };
-                let (bmat, qw) = (&c.bmat, &c.qweights);
-                gather(&c.ref_nl, &mut self.defgrad, |a, row| {
+                let (bmat, qw, rnl) = (&c.bmat, &c.qweights, &c.ref_nl);
+                rows(par, &mut self.defgrad, |a| {
                     if quadratic {
-                        total_lagrangian::deformation_gradient(&c0, &domain, |k| [qw[k][0], qw[k][1]], a, row)
+                        total_lagrangian::deformation_gradient(&c0, &domain, |k| [qw[k][0], qw[k][1]], a, row(rnl, a))
                     } else {
                         let g = |k| total_lagrangian::kernel_corrected_weight(&c0, &bmat[a], a, k);
-                        total_lagrangian::deformation_gradient(&c0, &domain, g, a, row)
+                        total_lagrangian::deformation_gradient(&c0, &domain, g, a, row(rnl, a))
                     }
                 });
                 for j in 0..m {
@@ -459,14 +550,14 @@ impl SubSteps {
                 }
                 let pk1 = &self.pk1;
                 let (cnl, visc) = (&c.nl, &c.visc);
-                gather(&c.ref_nl, &mut self.acc, |a, row| {
+                rows(par, &mut self.acc, |a| {
                     if c0.p.fixed[a] != 0 {
                         return [0.0, 0.0];
                     }
                     let el = if quadratic {
-                        total_lagrangian::acceleration_quadratic(&c0, pk1, qw, a, row)
+                        total_lagrangian::acceleration_quadratic(&c0, pk1, qw, a, row(rnl, a))
                     } else {
-                        total_lagrangian::acceleration(&c0, pk1, bmat, a, row)
+                        total_lagrangian::acceleration(&c0, pk1, bmat, a, row(rnl, a))
                     };
                     let av = frozen_viscosity(cnl, visc, state, &num, a);
                     [el[0] + av[0], el[1] + av[1]]
