@@ -81,13 +81,22 @@ pub(super) fn factorize(
 }
 
 /// rhs ← (LLᵀ)⁻¹ rhs with the factor `l_values` of the pattern in `cache`
-/// (the last one [`factorize`] used), sequential.
-pub(super) fn solve_in_place(cache: &SymbolicCache, l_values: &[f64], rhs: MatMut<'_, f64>) {
+/// (the last one [`factorize`] used), sequential; `T` is f64, or f32 for the
+/// rounded copy [`super::reused`] preconditions with.
+pub(super) fn solve_in_place<T: faer::traits::ComplexField>(
+    cache: &SymbolicCache,
+    l_values: &[T],
+    rhs: MatMut<'_, T>,
+    mem: &mut MemBuffer,
+) {
     let symbolic = cache.symbolic.as_ref().expect("factorize ran first");
     let llt = LltRef::new(symbolic, l_values);
     let par = Par::Seq;
-    let mut mem = MemBuffer::new(symbolic.solve_in_place_scratch::<f64>(rhs.ncols(), par));
-    llt.solve_in_place_with_conj(Conj::No, rhs, par, MemStack::new(&mut mem));
+    let need = symbolic.solve_in_place_scratch::<T>(rhs.ncols(), par);
+    if mem.len() < need.size_bytes() {
+        *mem = MemBuffer::new(need);
+    }
+    llt.solve_in_place_with_conj(Conj::No, rhs, par, MemStack::new(mem));
 }
 
 /// LLᵀ of S and a solve in place (a fresh numeric factorisation).
@@ -98,7 +107,7 @@ fn llt_solve(
 ) -> Result<(), SolveError> {
     let mut l_values = Vec::new();
     factorize(a, cache, &mut l_values)?;
-    solve_in_place(cache, &l_values, rhs.as_mut());
+    solve_in_place(cache, &l_values, rhs.as_mut(), &mut MemBuffer::new(faer::dyn_stack::StackReq::EMPTY));
     Ok(())
 }
 

@@ -24,6 +24,12 @@
 //! not reached the tolerance after `refactor_iterations` iterations. Singular
 //! systems (no Dirichlet row) are always solved directly.
 //!
+//! PCG applies the factor rounded to f32 (M = L̃L̃ᵀ with L̃ = fl32(L), the
+//! triangular solves in f32): the solves stream half the bytes (L of the seed
+//! channel is 7.4e5 values), the residuals, the search directions and x stay
+//! in f64, and the tolerance is met as before. Seed channel, 60 steps on 2
+//! threads: 6.2 iterations per step either way, ppe_pcg 6.7–8.4 → 5.8–6.9 ms.
+//!
 //! Restarts: the S that was factored and its unknowns are the solver's state
 //! ([`crate::SolverState`]), carried by checkpoints. The factor rebuilt from
 //! them is bit for bit the uninterrupted run's (the factorisation is sequential
@@ -33,6 +39,7 @@ use super::cholesky::{SymbolicCache, cholesky, factorize, solve_in_place};
 use super::{BLOCK, CgSettings, Outcome, Preconditioner, System, Work, non_finite, pcg, residual};
 use crate::{SolveError, SolverState};
 use faer::Mat;
+use faer::dyn_stack::{MemBuffer, StackReq};
 use faer::sparse::{SparseRowMat, SymbolicSparseRowMat};
 use rayon::prelude::*;
 
@@ -48,6 +55,10 @@ pub(super) struct ReusedFactor {
     mat: Option<SparseRowMat<u32, f64>>,
     cache: SymbolicCache,
     l_values: Vec<f64>,
+    /// The factor rounded to f32, what PCG preconditions with.
+    l32: Vec<f32>,
+    /// Scratch of the triangular solves.
+    mem: Option<MemBuffer>,
     /// Numeric factorisations done so far (`CgReport`).
     pub(super) factorisations: u64,
 }
@@ -86,6 +97,8 @@ impl ReusedFactor {
         self.mat = None;
         self.map.clear();
         factorize(mat.as_ref().transpose(), &mut self.cache, &mut self.l_values)?;
+        self.l32.clear();
+        self.l32.extend(self.l_values.iter().map(|&v| v as f32));
         self.factorisations += 1;
         self.keys = keys;
         self.mat = Some(mat);
@@ -109,8 +122,16 @@ impl ReusedFactor {
         if self.usable_for(sys) {
             let cap = s.refactor_iterations.min(s.max_iterations);
             let _g = tracing::info_span!("ppe_pcg").entered();
-            let mut pc = FactorPreconditioner { f: self, column: Mat::zeros(self.keys.len(), 1) };
-            let out = pcg(sys, &mut pc, x, s.tolerance, cap, w, history, |_| {})?;
+            let mem = self.mem.take().unwrap_or_else(|| MemBuffer::new(StackReq::EMPTY));
+            let mut pc = FactorPreconditioner {
+                f: self,
+                column: Mat::zeros(self.keys.len(), 1),
+                column32: Mat::zeros(self.keys.len(), 1),
+                mem,
+            };
+            let out = pcg(sys, &mut pc, x, s.tolerance, cap, w, history, |_| {});
+            self.mem = Some(pc.mem);
+            let out = out?;
             if out.converged {
                 return Ok(out);
             }
@@ -118,7 +139,8 @@ impl ReusedFactor {
         }
         self.refresh(sys.keys.clone(), sys.mat.clone())?;
         let mut rhs = Mat::<f64>::from_fn(sys.n(), 1, |i, _| sys.b[i]);
-        solve_in_place(&self.cache, &self.l_values, rhs.as_mut());
+        let mem = self.mem.get_or_insert_with(|| MemBuffer::new(StackReq::EMPTY));
+        solve_in_place(&self.cache, &self.l_values, rhs.as_mut(), mem);
         for (i, xi) in x.iter_mut().enumerate() {
             *xi = rhs[(i, 0)];
         }
@@ -178,6 +200,8 @@ impl ReusedFactor {
 struct FactorPreconditioner<'a> {
     f: &'a ReusedFactor,
     column: Mat<f64>,
+    column32: Mat<f32>,
+    mem: MemBuffer,
 }
 
 impl Preconditioner for FactorPreconditioner<'_> {
@@ -198,7 +222,17 @@ impl Preconditioner for FactorPreconditioner<'_> {
                 }
             }
         }
-        solve_in_place(&self.f.cache, &self.f.l_values, self.column.as_mut());
+        // In f32 (`l32`): half the bytes of L streamed per solve. Within
+        // the factor's staleness (an earlier step's S) the rounding is lost:
+        // the seed channel takes 6.2 iterations per step with either.
+        let k = self.f.keys.len();
+        for j in 0..k {
+            self.column32[(j, 0)] = self.column[(j, 0)] as f32;
+        }
+        solve_in_place(&self.f.cache, &self.f.l32, self.column32.as_mut(), &mut self.mem);
+        for j in 0..k {
+            self.column[(j, 0)] = f64::from(self.column32[(j, 0)]);
+        }
         if map.is_empty() {
             for (i, zi) in z.iter_mut().enumerate() {
                 *zi = self.column[(i, 0)];
