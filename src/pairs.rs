@@ -145,16 +145,33 @@ impl Geometry<'_> {
         for a in rows {
             let mut scales = kernel::Scales::new(h[a]);
             let r = self.nl.offsets[a] as usize - base..self.nl.offsets[a + 1] as usize - base;
-            for ((&b, f), w) in self.nl.neighbours(a).iter().zip(&mut f[r.clone()]).zip(&mut w[r]) {
+            let (fr, wr) = (&mut f[r.clone()], &mut w[r]);
+            let idx = self.nl.neighbours(a);
+            // Pass 1: r² into `f`, and whether every pair of the row has
+            // this h_ab (one material: the usual case).
+            let mut uniform = true;
+            for (&b, fk) in idx.iter().zip(fr.iter_mut()) {
                 let b = b as usize;
                 let sx = self.domain.min_image(0, x[a] - x[b]);
                 let sy = self.domain.min_image(1, y[a] - y[b]);
-                let rr = sx * sx + sy * sy;
-                let hab = 0.5 * (h[a] + h[b]);
+                *fk = sx * sx + sy * sy;
+                uniform &= (0.5 * (h[a] + h[b])).to_bits() == scales.h.to_bits();
+            }
+            if uniform {
+                // Pass 2, branch-free over contiguous arrays, so that the
+                // compiler vectorises it (sqrtpd, divpd): the same IEEE
+                // operations as the scalar path, so bit for bit its values.
+                for (fk, wk) in fr.iter_mut().zip(wr.iter_mut()) {
+                    (*wk, *fk) = scales.w_and_grad_factor(fk.sqrt());
+                }
+                continue;
+            }
+            for ((&b, fk), wk) in idx.iter().zip(fr.iter_mut()).zip(wr.iter_mut()) {
+                let hab = 0.5 * (h[a] + h[b as usize]);
                 if hab.to_bits() != scales.h.to_bits() {
                     scales = kernel::Scales::new(hab);
                 }
-                (*w, *f) = scales.w_and_grad_factor(rr.sqrt());
+                (*wk, *fk) = scales.w_and_grad_factor(fk.sqrt());
             }
         }
     }
