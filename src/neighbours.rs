@@ -256,6 +256,29 @@ pub(crate) fn is_pair(
     }
 }
 
+/// When every particle has the same h, the threshold (κ h_ab)² of
+/// [`is_pair`], for which its test reduces to `dx² + dy² < rc²` (the same
+/// expression, evaluated once instead of per candidate); `None` otherwise,
+/// or where `is_pair` would take another branch (a non-positive, NaN,
+/// overflowing or underflowing threshold).
+pub(crate) fn uniform_threshold(h: &[f64], kappa: f64) -> Option<f64> {
+    let h0 = *h.first()?;
+    if !h.iter().all(|v| v.to_bits() == h0.to_bits()) {
+        return None;
+    }
+    let rc = kappa * (0.5 * h0 + 0.5 * h0);
+    let rc2 = rc * rc;
+    (!rc.is_nan() && rc > 0.0 && rc2.is_finite() && rc2 >= f64::MIN_POSITIVE).then_some(rc2)
+}
+
+/// [`is_pair`] with the threshold of [`uniform_threshold`].
+#[inline]
+pub(crate) fn is_pair_within(domain: &Domain, rc2: f64, (xa, ya): (f64, f64), (xb, yb): (f64, f64)) -> bool {
+    let dx = domain.min_image(0, xa - xb);
+    let dy = domain.min_image(1, ya - yb);
+    dx * dx + dy * dy < rc2
+}
+
 /// One axis of the cell grid.
 #[derive(Clone, Copy, Debug)]
 struct Axis {
@@ -474,6 +497,8 @@ struct Gather<'a> {
     y: &'a [f64],
     h: &'a [f64],
     kappa: f64,
+    /// `uniform_threshold`: one h for all.
+    rc2: Option<f64>,
     domain: Domain,
     grid: Grid,
     cell: &'a [u32],
@@ -515,10 +540,19 @@ impl Gather<'_> {
                 for &(c0, c1) in &cols[..ncols] {
                     let s = self.cell_start[(r * nx + c0) as usize] as usize;
                     let e = self.cell_start[(r * nx + c1) as usize + 1] as usize;
-                    for (&j, &other) in self.order[s..e].iter().zip(&self.sorted[s..e]) {
-                        let hit = j as usize != i && is_pair(&self.domain, self.kappa, me, other);
-                        out[m] = j;
-                        m += usize::from(hit);
+                    let cands = self.order[s..e].iter().zip(&self.sorted[s..e]);
+                    if let Some(rc2) = self.rc2 {
+                        for (&j, &(xb, yb, _)) in cands {
+                            let hit = j as usize != i && is_pair_within(&self.domain, rc2, (me.0, me.1), (xb, yb));
+                            out[m] = j;
+                            m += usize::from(hit);
+                        }
+                    } else {
+                        for (&j, &other) in cands {
+                            let hit = j as usize != i && is_pair(&self.domain, self.kappa, me, other);
+                            out[m] = j;
+                            m += usize::from(hit);
+                        }
                     }
                 }
             }
@@ -598,6 +632,7 @@ impl NeighbourSearch {
             y,
             h,
             kappa,
+            rc2: uniform_threshold(h, kappa),
             domain: *domain,
             grid,
             cell: &self.cell,

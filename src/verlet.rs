@@ -11,7 +11,9 @@
 //! wall's elastic step of ~1 µs against the fluid's ~1 ms: candidates last
 //! thousands of steps, or until the next re-sort).
 
-use crate::neighbours::{Domain, NeighbourError, NeighbourList, NeighbourSearch, is_pair};
+use crate::neighbours::{
+    Domain, NeighbourError, NeighbourList, NeighbourSearch, is_pair, is_pair_within, uniform_threshold,
+};
 use rayon::prelude::*;
 
 /// Rows per filter task (fixed: the split never depends on the thread count).
@@ -106,6 +108,7 @@ impl VerletList {
     fn filter(&mut self, x: &[f64], y: &[f64], h: &[f64], kappa: f64, domain: &Domain, out: &mut NeighbourList) {
         let n = x.len();
         let cand = &self.candidates;
+        let rc2 = uniform_threshold(h, kappa);
         out.offsets.clear();
         out.offsets.resize(n + 1, 0);
         self.chunks.resize_with(n.div_ceil(CHUNK_ROWS), Vec::new);
@@ -118,7 +121,11 @@ impl VerletList {
                     let me = (x[a], y[a], h[a]);
                     for &b in cand.neighbours(a) {
                         let j = b as usize;
-                        if is_pair(domain, kappa, me, (x[j], y[j], h[j])) {
+                        let hit = match rc2 {
+                            Some(rc2) => is_pair_within(domain, rc2, (me.0, me.1), (x[j], y[j])),
+                            None => is_pair(domain, kappa, me, (x[j], y[j], h[j])),
+                        };
+                        if hit {
                             buf.push(b);
                         }
                     }
