@@ -77,7 +77,20 @@ pub struct BenchOptions<'a> {
     pub cg_methods: &'a [CgMethodSpec],
     pub threads: &'a [usize],
     pub steps: u64,
+    /// Runs per row: the row reports the fastest, and the median rate beside it
+    /// (a shared VM varies by ±15 % between repeats).
+    pub repeat: usize,
     pub csv: &'a Path,
+}
+
+/// What one timed run measured.
+struct Measured {
+    rate: f64,
+    iters: f64,
+    /// Time per phase, `name µs` pairs joined by ", ".
+    per: String,
+    /// Peak resident memory per particle (bytes).
+    mem: f64,
 }
 
 pub fn bench(opts: &BenchOptions, phases: &PhaseTable) -> anyhow::Result<()> {
@@ -88,7 +101,7 @@ pub fn bench(opts: &BenchOptions, phases: &PhaseTable) -> anyhow::Result<()> {
     );
     writeln!(
         csv,
-        "case,particles,solver,threads,steps,particle_steps_per_second,iterations_per_step,peak_rss_bytes_per_particle,phase_us_per_step"
+        "case,particles,solver,threads,steps,particle_steps_per_second,iterations_per_step,peak_rss_bytes_per_particle,phase_us_per_step,repeats,median_particle_steps_per_second"
     )?;
     crate::outln!(
         "{:>24} {:>9} {:>7} {:>7} {:>14} {:>10}   time per phase (µs/step)",
@@ -121,55 +134,87 @@ pub fn bench(opts: &BenchOptions, phases: &PhaseTable) -> anyhow::Result<()> {
         for &(solver, method) in &variants {
             for &threads in opts.threads {
                 let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build()?;
-                reset_peak_rss();
-                let mut case = crate::case::parse(src, file)?;
-                if let Some(m) = method {
-                    case.pressure.cg.method = m;
+                let mut measured = Vec::with_capacity(opts.repeat.max(1));
+                let (mut name, mut np) = (String::new(), 0);
+                for _ in 0..opts.repeat.max(1) {
+                    let (n, p, m) = run_once(src, file, solver, method, &pool, opts.steps, phases)?;
+                    (name, np) = (n, p);
+                    measured.push(m);
                 }
-                let name = match solver {
-                    SolverKind::Cg => {
-                        let m = case.pressure.cg.method.to_possible_value().expect("no skipped variants");
-                        format!("cg:{}", m.get_name())
-                    }
-                    _ => String::new(),
-                };
-                let mut sim = Simulation::new(case, file, src)?;
-                sim.set_solver(solver).map_err(anyhow::Error::msg)?;
-                let name = if name.is_empty() { sim.stepper.solver.name().to_string() } else { name };
-                let np = sim.particles.len();
-                // One warm-up step (allocations, first neighbour search), then the timed steps.
-                pool.install(|| -> anyhow::Result<()> {
-                    let dt = sim.next_dt();
-                    sim.step_once(dt)?;
-                    Ok(())
-                })?;
-                phases.reset();
-                let it0 = sim.pressure_iterations;
-                let t0 = Instant::now();
-                pool.install(|| -> anyhow::Result<()> {
-                    for _ in 0..opts.steps {
-                        let dt = sim.next_dt();
-                        sim.step_once(dt).context("benchmark step")?;
-                    }
-                    Ok(())
-                })?;
-                let wall = t0.elapsed().as_secs_f64();
-                let rate = np as f64 * opts.steps as f64 / wall;
-                let iters = (sim.pressure_iterations - it0) as f64 / opts.steps as f64;
-                let per = phases
-                    .snapshot()
-                    .iter()
-                    .map(|(k, v)| format!("{k} {:.0}", v.total.as_secs_f64() * 1e6 / opts.steps as f64))
-                    .collect::<Vec<_>>()
-                    .join(", ");
-                let mem = peak_rss() as f64 / np as f64;
-                crate::outln!("{label:>24} {np:>9} {name:>7} {threads:>7} {rate:>14.3e} {iters:>10.1}   {per}");
+                let mut rates: Vec<f64> = measured.iter().map(|m| m.rate).collect();
+                rates.sort_by(f64::total_cmp);
+                let median = rates[rates.len() / 2];
+                let best = measured.iter().max_by(|a, b| a.rate.total_cmp(&b.rate)).expect("at least one run");
+                let Measured { rate, iters, per, mem } = best;
+                let reps = measured.len();
+                let of = if reps > 1 { format!("   (best of {reps}, median {median:.3e})") } else { String::new() };
+                crate::outln!("{label:>24} {np:>9} {name:>7} {threads:>7} {rate:>14.3e} {iters:>10.1}   {per}{of}");
                 // Phases as `name=µs` pairs, `;`-separated (no commas inside the field).
                 let phase_field = per.replace(", ", ";").replace(' ', "=");
-                writeln!(csv, "{label},{np},{name},{threads},{},{rate:e},{iters},{mem},{phase_field}", opts.steps)?;
+                writeln!(
+                    csv,
+                    "{label},{np},{name},{threads},{},{rate:e},{iters},{mem},{phase_field},{reps},{median:e}",
+                    opts.steps
+                )?;
                 csv.flush()?;
             }
         }
     }
     Ok(())
+}
+
+/// One timed run of `src` with `solver` on `pool`: a warm-up step, then
+/// `steps` steps. Returns the solver's name, the particle count and what was measured.
+fn run_once(
+    src: &str,
+    file: &str,
+    solver: SolverKind,
+    method: Option<CgMethodSpec>,
+    pool: &rayon::ThreadPool,
+    steps: u64,
+    phases: &PhaseTable,
+) -> anyhow::Result<(String, usize, Measured)> {
+    reset_peak_rss();
+    let mut case = crate::case::parse(src, file)?;
+    if let Some(m) = method {
+        case.pressure.cg.method = m;
+    }
+    let name = match solver {
+        SolverKind::Cg => {
+            let m = case.pressure.cg.method.to_possible_value().expect("no skipped variants");
+            format!("cg:{}", m.get_name())
+        }
+        _ => String::new(),
+    };
+    let mut sim = Simulation::new(case, file, src)?;
+    sim.set_solver(solver).map_err(anyhow::Error::msg)?;
+    let name = if name.is_empty() { sim.stepper.solver.name().to_string() } else { name };
+    let np = sim.particles.len();
+    // One warm-up step (allocations, first neighbour search), then the timed steps.
+    pool.install(|| -> anyhow::Result<()> {
+        let dt = sim.next_dt();
+        sim.step_once(dt)?;
+        Ok(())
+    })?;
+    phases.reset();
+    let it0 = sim.pressure_iterations;
+    let t0 = Instant::now();
+    pool.install(|| -> anyhow::Result<()> {
+        for _ in 0..steps {
+            let dt = sim.next_dt();
+            sim.step_once(dt).context("benchmark step")?;
+        }
+        Ok(())
+    })?;
+    let wall = t0.elapsed().as_secs_f64();
+    let rate = np as f64 * steps as f64 / wall;
+    let iters = (sim.pressure_iterations - it0) as f64 / steps as f64;
+    let per = phases
+        .snapshot()
+        .iter()
+        .map(|(k, v)| format!("{k} {:.0}", v.total.as_secs_f64() * 1e6 / steps as f64))
+        .collect::<Vec<_>>()
+        .join(", ");
+    let mem = peak_rss() as f64 / np as f64;
+    Ok((name, np, Measured { rate, iters, per, mem }))
 }

@@ -87,6 +87,10 @@ enum Command {
         /// Timed steps per run (after one warm-up step).
         #[arg(long, default_value_t = 20)]
         steps: u64,
+        /// Runs per row; the row reports the fastest and the median rate (a
+        /// shared machine varies between repeats).
+        #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u64).range(1..))]
+        repeat: u64,
         /// CSV output.
         #[arg(long, default_value = "bench.csv")]
         csv: PathBuf,
@@ -119,7 +123,7 @@ fn main() -> ExitCode {
             finish(resume(&out, &opts), quiet, &table)
         }
         Command::Inspect { checkpoint } => inspect(&checkpoint),
-        Command::Bench { sizes, cases, pressure, cg_method, threads, steps, csv } => {
+        Command::Bench { sizes, cases, pressure, cg_method, threads, steps, repeat, csv } => {
             let sizes = sizes.unwrap_or_else(|| if cases.is_empty() { vec![50, 100, 200] } else { Vec::new() });
             let opts = sphfsi::bench::BenchOptions {
                 sizes: &sizes,
@@ -128,6 +132,7 @@ fn main() -> ExitCode {
                 cg_methods: &cg_method,
                 threads: &threads,
                 steps,
+                repeat: repeat as usize,
                 csv: &csv,
             };
             match sphfsi::bench::bench(&opts, &table) {

@@ -35,6 +35,24 @@ fn bench_runs_each_cg_method_and_writes_its_row() {
     let iters = |r: &Vec<&str>| r[6].parse::<f64>().unwrap();
     assert!(iters(&rows[2]) > 0.0 && 2.0 * iters(&rows[2]) < iters(&rows[1]), "{text}");
 
+    // --repeat: the fastest of the runs, with the median beside it.
+    let out = Command::new(BIN)
+        .args(["bench", "--sizes", "24", "--pressure", "wcsph", "--threads", "1", "--steps", "2", "--repeat", "3"])
+        .arg("--csv")
+        .arg(&csv)
+        .output()
+        .unwrap();
+    assert!(out.status.success(), "bench --repeat failed: {}", String::from_utf8_lossy(&out.stderr));
+    let text = std::fs::read_to_string(&csv).unwrap();
+    let header: Vec<&str> = text.lines().next().unwrap().split(',').collect();
+    assert_eq!(header[9..], ["repeats", "median_particle_steps_per_second"], "{text}");
+    let row: Vec<&str> = text.lines().nth(1).unwrap().split(',').collect();
+    let (best, median): (f64, f64) = (row[5].parse().unwrap(), row[10].parse().unwrap());
+    assert_eq!(row[9], "3", "{text}");
+    assert!(median > 0.0 && median <= best, "{text}");
+    let zero = Command::new(BIN).args(["bench", "--sizes", "8", "--repeat", "0"]).output().unwrap();
+    assert!(!zero.status.success(), "--repeat 0 was accepted");
+
     // A method that does not exist is refused by name, before anything runs.
     let bad = Command::new(BIN).args(["bench", "--sizes", "8", "--cg-method", "multigrid"]).output().unwrap();
     assert!(!bad.status.success());
