@@ -58,6 +58,10 @@ fn reset_peak_rss() {
 }
 
 /// Peak resident memory of this process (bytes), from /proc (Linux); 0 elsewhere.
+/// After a larger run in the same process the allocator may keep its freed
+/// memory resident, and a reset peak starts from there: the first row of a
+/// process is the one to read (10⁶ Taylor–Green alone, 1 or 2 threads: 966
+/// bytes per particle; after the smaller rows and another thread count, 1175).
 fn peak_rss() -> u64 {
     std::fs::read_to_string("/proc/self/status")
         .ok()
@@ -143,7 +147,7 @@ pub fn bench(opts: &BenchOptions, phases: &PhaseTable) -> anyhow::Result<()> {
                 }
                 let mut rates: Vec<f64> = measured.iter().map(|m| m.rate).collect();
                 rates.sort_by(f64::total_cmp);
-                let median = rates[rates.len() / 2];
+                let median = rates[(rates.len() - 1) / 2]; // the lower one of an even count
                 let best = measured.iter().max_by(|a, b| a.rate.total_cmp(&b.rate)).expect("at least one run");
                 let Measured { rate, iters, per, mem } = best;
                 let reps = measured.len();

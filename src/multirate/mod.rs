@@ -95,7 +95,7 @@ pub struct Reference<'a> {
     pub gradient: TlGradient,
 }
 
-/// The solids alone, with their same-body pairs: what the sub-steps read,
+/// One body's solids alone, with their pairs: what its sub-steps read,
 /// gathered once per step so that they stream over compact arrays.
 #[derive(Default)]
 struct Compact {
