@@ -483,48 +483,65 @@ impl SubSteps {
 
 impl Body {
     /// The sub-cycle of this body (`SubSteps::cycle`), its loops over the
-    /// pool when `par`.
+    /// pool when `par`: on the table when there is one, else the general sums.
     fn cycle(&mut self, (num, domain, gradient): (SolidNumerics, Domain, TlGradient), sub: u32, par: bool, dt: f64) {
         let ddt = dt / sub as f64;
+        let m = self.c.global.len();
+        self.state.resize(m, [0.0; 4]);
+        if self.table.is_some() {
+            self.cycle_table(&num, sub, par, ddt);
+        } else {
+            self.cycle_general((&num, &domain, gradient), sub, par, ddt);
+        }
+    }
+
+    /// The table's sub-steps (quadratic gradient, open axes) on the state
+    /// [x, y, u, v], double-buffered: each sub-step is two gathers, the
+    /// stresses and then the new state (symplectic Euler, as in
+    /// `cycle_general`), and no sequential pass.
+    fn cycle_table(&mut self, num: &SolidNumerics, sub: u32, par: bool, ddt: f64) {
+        let Some(table) = &self.table else { return };
+        let c = &mut self.c;
+        self.next.resize(c.global.len(), [0.0; 4]);
+        self.state.copy_from_slice(&self.x0);
+        let (rnl, cnl, ab, held, fixed) = (&c.ref_nl, &c.nl, &c.visc_ab, &self.a_const, &c.p.fixed);
+        for _ in 0..sub {
+            let state = &self.state;
+            rows(par, &mut self.pk1, |a| table.pk1(state, &rnl.indices, a, row(rnl, a)));
+            let pk1 = &self.pk1;
+            rows(par, &mut self.next, |a| {
+                if fixed[a] != 0 {
+                    return state[a];
+                }
+                let el = table.acceleration(pk1, &rnl.indices, a, row(rnl, a));
+                let av = kernels::frozen_viscosity(cnl, ab, state, num.damping, a);
+                let (acc, h) = ([el[0] + av[0], el[1] + av[1]], held[a]);
+                let [x, y, mut u, mut v] = state[a];
+                u += ddt * (acc[0] + h[0]);
+                v += ddt * (acc[1] + h[1]);
+                [x + ddt * u, y + ddt * v, u, v]
+            });
+            std::mem::swap(&mut self.state, &mut self.next);
+        }
+        for (j, st) in self.state.iter().enumerate() {
+            [c.p.x[j], c.p.y[j], c.p.u[j], c.p.v[j]] = *st;
+        }
+    }
+
+    /// The general sub-steps (any gradient, periodic axes): F, P and the
+    /// acceleration by `total_lagrangian`, the viscosity on [u, v, x − xⁿ, y − yⁿ].
+    fn cycle_general(
+        &mut self,
+        (num, domain, gradient): (&SolidNumerics, &Domain, TlGradient),
+        sub: u32,
+        par: bool,
+        ddt: f64,
+    ) {
         let quadratic = gradient == TlGradient::Quadratic;
         let c = &mut self.c;
         let m = c.global.len();
         self.defgrad.resize(m, [1.0, 0.0, 0.0, 1.0]);
         self.acc.resize(m, [0.0; 2]);
-        self.state.resize(m, [0.0; 4]);
-        let row = |nl: &NeighbourList, a: usize| nl.offsets[a] as usize..nl.offsets[a + 1] as usize;
-        if let Some(table) = &self.table {
-            // The table's sub-steps on the state [x, y, u, v], double-buffered:
-            // each sub-step is two gathers, the stresses and then the new
-            // state (symplectic Euler, as below), and no sequential pass.
-            self.next.resize(m, [0.0; 4]);
-            for (st, x) in self.state.iter_mut().zip(&self.x0) {
-                *st = *x;
-            }
-            let (rnl, cnl, ab, held, fixed) = (&c.ref_nl, &c.nl, &c.visc_ab, &self.a_const, &c.p.fixed);
-            for _ in 0..sub {
-                let state = &self.state;
-                rows(par, &mut self.pk1, |a| table.pk1(state, &rnl.indices, a, row(rnl, a)));
-                let pk1 = &self.pk1;
-                rows(par, &mut self.next, |a| {
-                    if fixed[a] != 0 {
-                        return state[a];
-                    }
-                    let el = table.acceleration(pk1, &rnl.indices, a, row(rnl, a));
-                    let av = kernels::frozen_viscosity(cnl, ab, state, num.damping, a);
-                    let (acc, h) = ([el[0] + av[0], el[1] + av[1]], held[a]);
-                    let [x, y, mut u, mut v] = state[a];
-                    u += ddt * (acc[0] + h[0]);
-                    v += ddt * (acc[1] + h[1]);
-                    [x + ddt * u, y + ddt * v, u, v]
-                });
-                std::mem::swap(&mut self.state, &mut self.next);
-            }
-            for (j, st) in self.state.iter().enumerate() {
-                [c.p.x[j], c.p.y[j], c.p.u[j], c.p.v[j]] = *st;
-            }
-            return;
-        }
         for (j, x) in self.x0.iter().enumerate() {
             (c.p.x[j], c.p.y[j], c.p.u[j], c.p.v[j]) = (x[0], x[1], x[2], x[3]);
         }
@@ -533,36 +550,34 @@ impl Body {
                 *st = [c.p.u[j], c.p.v[j], c.p.x[j] - x0[0], c.p.y[j] - x0[1]];
             }
             let state = &self.state;
-            {
-                let c0 = Ctx { p: &c.p, nl: &c.ref_nl, pairs: &c.ref_pairs };
-                let (bmat, qw, rnl) = (&c.bmat, &c.qweights, &c.ref_nl);
-                rows(par, &mut self.defgrad, |a| {
-                    if quadratic {
-                        total_lagrangian::deformation_gradient(&c0, &domain, |k| [qw[k][0], qw[k][1]], a, row(rnl, a))
-                    } else {
-                        let g = |k| total_lagrangian::kernel_corrected_weight(&c0, &bmat[a], a, k);
-                        total_lagrangian::deformation_gradient(&c0, &domain, g, a, row(rnl, a))
-                    }
-                });
-                for j in 0..m {
-                    let lambda = c.p.bulk[j] - 2.0 * c.p.shear[j] / 3.0;
-                    self.pk1[j] = total_lagrangian::stvk(self.defgrad[j], lambda, c.p.shear[j]).0;
+            let c0 = Ctx { p: &c.p, nl: &c.ref_nl, pairs: &c.ref_pairs };
+            let (bmat, qw, rnl) = (&c.bmat, &c.qweights, &c.ref_nl);
+            rows(par, &mut self.defgrad, |a| {
+                if quadratic {
+                    total_lagrangian::deformation_gradient(&c0, domain, |k| [qw[k][0], qw[k][1]], a, row(rnl, a))
+                } else {
+                    let g = |k| total_lagrangian::kernel_corrected_weight(&c0, &bmat[a], a, k);
+                    total_lagrangian::deformation_gradient(&c0, domain, g, a, row(rnl, a))
                 }
-                let pk1 = &self.pk1;
-                let (cnl, visc) = (&c.nl, &c.visc);
-                rows(par, &mut self.acc, |a| {
-                    if c0.p.fixed[a] != 0 {
-                        return [0.0, 0.0];
-                    }
-                    let el = if quadratic {
-                        total_lagrangian::acceleration_quadratic(&c0, pk1, qw, a, row(rnl, a))
-                    } else {
-                        total_lagrangian::acceleration(&c0, pk1, bmat, a, row(rnl, a))
-                    };
-                    let av = frozen_viscosity(cnl, visc, state, &num, a);
-                    [el[0] + av[0], el[1] + av[1]]
-                });
+            });
+            for j in 0..m {
+                let lambda = c.p.bulk[j] - 2.0 * c.p.shear[j] / 3.0;
+                self.pk1[j] = total_lagrangian::stvk(self.defgrad[j], lambda, c.p.shear[j]).0;
             }
+            let pk1 = &self.pk1;
+            let (cnl, visc) = (&c.nl, &c.visc);
+            rows(par, &mut self.acc, |a| {
+                if c0.p.fixed[a] != 0 {
+                    return [0.0, 0.0];
+                }
+                let el = if quadratic {
+                    total_lagrangian::acceleration_quadratic(&c0, pk1, qw, a, row(rnl, a))
+                } else {
+                    total_lagrangian::acceleration(&c0, pk1, bmat, a, row(rnl, a))
+                };
+                let av = frozen_viscosity(cnl, visc, state, num, a);
+                [el[0] + av[0], el[1] + av[1]]
+            });
             for j in 0..m {
                 if c.p.fixed[j] != 0 {
                     continue;
@@ -575,6 +590,12 @@ impl Body {
             }
         }
     }
+}
+
+/// The entries of row `a` of `nl`.
+#[inline]
+fn row(nl: &NeighbourList, a: usize) -> std::ops::Range<usize> {
+    nl.offsets[a] as usize..nl.offsets[a + 1] as usize
 }
 
 #[cfg(test)]
