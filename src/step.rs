@@ -126,6 +126,8 @@ struct Reference {
     nl: NeighbourList,
     pairs: Pairs,
     valid: bool,
+    /// Counts the rebuilds (`multirate::Reference::generation`).
+    generation: u64,
     /// The solids' indices and reference positions X, h: the search runs over
     /// the solids alone (`compact`, then spread to the full-length `nl`).
     solids: Vec<u32>,
@@ -298,6 +300,7 @@ impl Stepper {
                 total_lagrangian::quadratic_weights(&c0, &self.s.qrows, &mut self.s.qweights);
             }
             r.valid = true;
+            r.generation += 1;
         }
         let s = &mut self.s;
         s.u_t.resize(n, 0.0);
@@ -453,6 +456,7 @@ impl Stepper {
                 bmat: &s.bmat,
                 qweights: &s.qweights,
                 gradient: self.settings.solid.tl_gradient,
+                generation: r.generation,
             };
             let num = self.settings.solid;
             self.substeps.predict(

@@ -93,6 +93,11 @@ pub struct Reference<'a> {
     /// The quadratic weights per reference pair.
     pub qweights: &'a [[f64; 4]],
     pub gradient: TlGradient,
+    /// Changes whenever the reference list is rebuilt (after a re-sort, a
+    /// change of the particle set, a restore): the bodies' reference side
+    /// (`Compact::ref_nl`, its weights and the elastic table) is gathered
+    /// again only then.
+    pub generation: u64,
 }
 
 /// One body's solids alone, with their pairs: what its sub-steps read,
@@ -238,8 +243,10 @@ struct Body {
     /// ([x, y, u, v] in the table's sub-steps, with `next` the next one's).
     state: Vec<[f64; 4]>,
     next: Vec<[f64; 4]>,
-    /// The elastic force's table of this step (quadratic gradient, open axes).
+    /// The elastic force's table (quadratic gradient, open axes), built with the reference side.
     table: Option<kernels::ElasticTable>,
+    /// Whether this step gathered the reference side anew (`SubSteps::compact`).
+    ref_fresh: bool,
 }
 
 /// `out[a] = f(a)` for every row `a`, over the pool (`par`) or on this thread:
@@ -282,6 +289,8 @@ pub struct SubSteps {
     pub share: f64,
     /// P/ρ² of every particle (`pressure_gradient::pressure_over_rho2`).
     pr2: Vec<f64>,
+    /// The reference generation the bodies' reference side was gathered for.
+    ref_generation: Option<u64>,
 }
 
 impl SubSteps {
@@ -318,22 +327,29 @@ impl SubSteps {
             }
         }
         let (local, inner) = (&self.local, self.inner());
+        // The particle order and set are those of the last gathering while
+        // the reference generation is unchanged: its reference side stands.
+        let fresh = self.ref_generation != Some(reference.generation);
+        self.ref_generation = Some(reference.generation);
         let each = |body: &mut Body| {
             let c = &mut body.c;
             c.p.select_from(p, &c.global);
             let same = |a: usize, b: usize| p.is_solid(b) && p.block[a] == p.block[b];
-            c.qweights.clear();
-            let (qw, quadratic) = (reference.qweights, reference.gradient == TlGradient::Quadratic);
-            let cq = &mut c.qweights;
-            let out = (&mut c.ref_nl, &mut c.ref_pairs);
-            compact_list(&c.global, (reference.nl, reference.pairs), local, same, out, |k| {
-                if quadratic {
-                    cq.push(qw[k]);
-                }
-            });
+            body.ref_fresh = fresh || c.ref_nl.len() != c.global.len();
+            if body.ref_fresh {
+                c.qweights.clear();
+                let (qw, quadratic) = (reference.qweights, reference.gradient == TlGradient::Quadratic);
+                let cq = &mut c.qweights;
+                let out = (&mut c.ref_nl, &mut c.ref_pairs);
+                compact_list(&c.global, (reference.nl, reference.pairs), local, same, out, |k| {
+                    if quadratic {
+                        cq.push(qw[k]);
+                    }
+                });
+                c.bmat.clear();
+                c.bmat.extend(c.global.iter().map(|&i| reference.bmat.get(i).copied().unwrap_or([1.0, 0.0, 0.0, 1.0])));
+            }
             compact_list(&c.global, (nl, pairs), local, same, (&mut c.nl, &mut c.pairs), |_| {});
-            c.bmat.clear();
-            c.bmat.extend(c.global.iter().map(|&i| reference.bmat.get(i).copied().unwrap_or([1.0, 0.0, 0.0, 1.0])));
             c.sound.clear();
             c.sound.extend(c.global.iter().map(|&i| sound[i]));
             c.visc.clear();
@@ -392,7 +408,10 @@ impl SubSteps {
         let setup = |body: &mut Body| {
             let c = &body.c;
             if fast {
-                body.table.get_or_insert_with(Default::default).build(&c.p, &c.ref_nl, &c.ref_pairs, &c.qweights);
+                // The table holds reference quantities only (X, the weights, V, λ, G, 1/m).
+                if body.ref_fresh || body.table.is_none() {
+                    body.table.get_or_insert_with(Default::default).build(&c.p, &c.ref_nl, &c.ref_pairs, &c.qweights);
+                }
             } else {
                 body.table = None;
             }
