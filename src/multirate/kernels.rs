@@ -10,7 +10,9 @@
 //! test per pair), V_b g_ba and V_a Σ_b g_ab are folded in once, and F and
 //! its first Piola–Kirchhoff stress P are formed in one pass:
 //!
-//! F_a = I + Σ_b (x_b − x_a + X_a − X_b) ⊗ g_ab,
+//! F_a = I + Σ_b (d_b − d_a) ⊗ g_ab, with d = x − X per particle
+//! ([`ElasticTable::displacements`], once per sub-step: a pair then gathers
+//! 16 bytes of its partner, not its state and its X),
 //! P_a = F_a S(E_a), E = ½ (FᵀF − I), S = λ tr E I + 2G E,
 //! a_a = (P_a · V_a Σ_b g_ab − Σ_b P_b · V_b g_ba) / m_a.
 
@@ -66,19 +68,24 @@ impl ElasticTable {
         self.inv_m.extend(p.mass.iter().map(|m| 1.0 / m));
     }
 
-    /// P_a of compact solid `a` at the positions of `state` ([x, y, u, v]
-    /// per particle), its pairs `row`.
+    /// d = x − X of every compact solid at the positions of `state`
+    /// ([x, y, u, v] per particle).
+    pub fn displacements(&self, state: &[[f64; 4]], disp: &mut [[f64; 2]]) {
+        for ((d, s), x) in disp.iter_mut().zip(state).zip(&self.xref) {
+            *d = [s[0] - x[0], s[1] - x[1]];
+        }
+    }
+
+    /// P_a of compact solid `a` from the displacements `disp`
+    /// ([`ElasticTable::displacements`]), its pairs `row`.
     #[inline]
-    pub fn pk1(&self, state: &[[f64; 4]], idx: &[u32], a: usize, row: std::ops::Range<usize>) -> [f64; 4] {
-        let [xa, ya, _, _] = state[a];
-        let [xra, yra] = self.xref[a];
+    pub fn pk1(&self, disp: &[[f64; 2]], idx: &[u32], a: usize, row: std::ops::Range<usize>) -> [f64; 4] {
+        let [dxa, dya] = disp[a];
         let mut f = [1.0, 0.0, 0.0, 1.0];
         for (&b, g) in idx[row.clone()].iter().zip(&self.g_ab[row]) {
-            let b = b as usize;
-            let [xb, yb, _, _] = state[b];
-            let [xrb, yrb] = self.xref[b];
-            let ddx = (xb - xa) + (xra - xrb);
-            let ddy = (yb - ya) + (yra - yrb);
+            let [dxb, dyb] = disp[b as usize];
+            let ddx = dxb - dxa;
+            let ddy = dyb - dya;
             f[0] += ddx * g[0];
             f[1] += ddx * g[1];
             f[2] += ddy * g[0];

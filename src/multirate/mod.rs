@@ -243,6 +243,8 @@ struct Body {
     /// ([x, y, u, v] in the table's sub-steps, with `next` the next one's).
     state: Vec<[f64; 4]>,
     next: Vec<[f64; 4]>,
+    /// x − X of the body's solids at the current sub-step (the table's sub-steps).
+    disp: Vec<[f64; 2]>,
     /// The elastic force's table (quadratic gradient, open axes), built with the reference side.
     table: Option<kernels::ElasticTable>,
     /// Whether this step gathered the reference side anew (`SubSteps::compact`).
@@ -524,9 +526,12 @@ impl Body {
         self.next.resize(c.global.len(), [0.0; 4]);
         self.state.copy_from_slice(&self.x0);
         let (rnl, cnl, ab, held, fixed) = (&c.ref_nl, &c.nl, &c.visc_ab, &self.a_const, &c.p.fixed);
+        self.disp.resize(c.global.len(), [0.0; 2]);
         for _ in 0..sub {
             let state = &self.state;
-            rows(par, &mut self.pk1, |a| table.pk1(state, &rnl.indices, a, row(rnl, a)));
+            table.displacements(state, &mut self.disp);
+            let disp = &self.disp;
+            rows(par, &mut self.pk1, |a| table.pk1(disp, &rnl.indices, a, row(rnl, a)));
             let pk1 = &self.pk1;
             rows(par, &mut self.next, |a| {
                 if fixed[a] != 0 {
