@@ -25,24 +25,27 @@ pub fn coefficients(
     row: std::ops::Range<usize>,
     out: &mut [f64],
 ) {
-    let p = c.p;
-    for (o, k) in out.iter_mut().zip(row) {
-        let b = c.nl.indices[k] as usize;
-        if ((p.is_solid(a) || p.is_solid(b)) && !coupled) || !super::interacts(p, a, b) {
+    let (p, pairs) = (c.p, c.pairs);
+    // What row a shares over its pairs, read once (the expressions are those
+    // of the per-pair form, so the values are the same bit for bit).
+    let (solid_a, sub_a) = (p.is_solid(a), crate::multirate::substepped(p, a));
+    let (rt_a, r0_a, h_a, xa) = (rho_t[a], p.rho0[a], pairs.h[a], pairs.pos(a));
+    let (idx, f) = (&c.nl.indices[row.clone()], &pairs.f[row]);
+    for ((o, &b), &f_ab) in out.iter_mut().zip(idx).zip(f) {
+        let b = b as usize;
+        if ((solid_a || p.is_solid(b)) && !coupled) || !super::interacts(p, a, b) {
             *o = 0.0;
             continue;
         }
-        let r2 = c.pairs.r2(a, b);
-        let s = rho_t[a] + rho_t[b];
-        let (ra, rb) = (p.rho0[a], p.rho0[b]);
-        let m = if ra == rb { 8.0 * mass[b] } else { 8.0 * mass[b] * cross_factor(ra, rb) };
-        *o = -m / (s * s) * c.pairs.f[k] * r2 / (r2 + eta2(c.pairs.h_ab(a, b)));
+        let (dx, dy) = pairs.sep_from(xa, b);
+        let r2 = dx * dx + dy * dy;
+        let s = rt_a + rho_t[b];
+        let rb = p.rho0[b];
+        let m = if r0_a == rb { 8.0 * mass[b] } else { 8.0 * mass[b] * cross_factor(r0_a, rb) };
+        let h_ab = 0.5 * (h_a + pairs.h[b]);
+        *o = -m / (s * s) * f_ab * r2 / (r2 + eta2(h_ab));
         if share != 1.0 {
-            *o *= crate::multirate::pair_scale(
-                share,
-                crate::multirate::substepped(p, a),
-                crate::multirate::substepped(p, b),
-            );
+            *o *= crate::multirate::pair_scale(share, sub_a, crate::multirate::substepped(p, b));
         }
     }
 }
