@@ -34,15 +34,14 @@ pub fn density_rate(
 ) -> f64 {
     let p = c.p;
     let mut s = 0.0;
-    let xa = c.pairs.pos(a);
-    for k in row {
-        let b = c.nl.indices[k] as usize;
+    let (xa, ua, va) = (c.pairs.pos(a), u[a], v[a]);
+    for (&b, &f) in c.nl.indices[row.clone()].iter().zip(&c.pairs.f[row]) {
+        let b = b as usize;
         if !super::interacts(p, a, b) {
             continue;
         }
-        let f = c.pairs.f[k];
         let (dx, dy) = c.pairs.sep_from(xa, b);
-        let div = (u[a] - u[b]) * dx * f + (v[a] - v[b]) * dy * f;
+        let div = (ua - u[b]) * dx * f + (va - v[b]) * dy * f;
         s += vol[b] * div;
     }
     rho[a] * s

@@ -68,13 +68,13 @@ pub fn pressure_velocity(
     let solid_a = p.is_solid(a);
     let (mut sx, mut sy) = (0.0, 0.0);
     let xa = c.pairs.pos(a);
-    for k in row {
-        let b = c.nl.indices[k] as usize;
+    for (&b, &f) in c.nl.indices[row.clone()].iter().zip(&c.pairs.f[row]) {
+        let b = b as usize;
         if !super::interacts(p, a, b) {
             continue;
         }
         let (dx, dy) = c.pairs.sep_from(xa, b);
-        let (wx, wy) = (c.pairs.f[k] * dx, c.pairs.f[k] * dy);
+        let (wx, wy) = (f * dx, f * dy);
         let ((gax, gay), (gbx, gby)) = match lmat {
             Some(l) => (corrected(&l[a], wx, wy), corrected(&l[b], wx, wy)),
             None => ((wx, wy), (wx, wy)),
