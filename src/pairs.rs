@@ -29,6 +29,8 @@ pub struct Pairs {
     domain: Domain,
     /// (L, L/2) per axis: the period and its half on a periodic axis, (0, ∞) on an open one.
     period: [(f64, f64); 2],
+    /// Both axes open: x_ab is the plain difference (`sep_from`).
+    open: bool,
 }
 
 impl Pairs {
@@ -58,6 +60,7 @@ impl Pairs {
     /// Sets the domain of the minimum image (and its per-axis constants).
     pub fn set_domain(&mut self, domain: Domain) {
         self.domain = domain;
+        self.open = domain.periodic.iter().all(Option::is_none);
         self.period = domain.periodic.map(|p| match p {
             Some((lo, hi)) => (hi - lo, 0.5 * (hi - lo)),
             None => (0.0, f64::INFINITY),
@@ -80,7 +83,10 @@ impl Pairs {
     /// x_ab of the pair (a, b) given a's cached position `xa` (`Pairs::pos`): `sep(a, b)`.
     #[inline(always)]
     pub fn sep_from(&self, xa: (f64, f64), b: usize) -> (f64, f64) {
-        (self.image(0, xa.0 - self.x[b]), self.image(1, xa.1 - self.y[b]))
+        let d = (xa.0 - self.x[b], xa.1 - self.y[b]);
+        // On open axes `image` returns d itself (L/2 = ∞): the test is made
+        // once per domain instead of twice per axis and pair.
+        if self.open { d } else { (self.image(0, d.0), self.image(1, d.1)) }
     }
 
     /// `Domain::min_image` with the period's constants taken from the cache:
