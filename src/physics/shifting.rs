@@ -79,20 +79,21 @@ pub fn shift(
     let w_dp = kernel::w((p.mass[a] / p.rho0[a]).sqrt(), h);
     let (mut gx, mut gy) = (0.0, 0.0);
     let (mut gux, mut guy, mut gvx, mut gvy) = (0.0, 0.0, 0.0, 0.0);
-    let xa = c.pairs.pos(a);
-    for k in row {
-        let b = c.nl.indices[k] as usize;
+    let (xa, ua, va) = (c.pairs.pos(a), p.u[a], p.v[a]);
+    let entries = c.nl.indices[row.clone()].iter().zip(&c.pairs.f[row.clone()]).zip(&c.pairs.w[row]);
+    for ((&b, &f), &w) in entries {
+        let b = b as usize;
         if !sp.near_buffers && p.is_buffer(b) {
             return [0.0; 4];
         }
         let vol = vol[b];
         let (dx, dy) = c.pairs.sep_from(xa, b);
-        let (wx, wy) = (c.pairs.f[k] * dx, c.pairs.f[k] * dy);
-        let ratio = c.pairs.w[k] / w_dp;
+        let (wx, wy) = (f * dx, f * dy);
+        let ratio = w / w_dp;
         let clump = 1.0 + sp.clump_r * powi(ratio, sp.clump_n);
         gx += vol * clump * wx;
         gy += vol * clump * wy;
-        let (du, dv) = (p.u[b] - p.u[a], p.v[b] - p.v[a]);
+        let (du, dv) = (p.u[b] - ua, p.v[b] - va);
         gux += vol * du * wx;
         guy += vol * du * wy;
         gvx += vol * dv * wx;

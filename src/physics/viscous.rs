@@ -25,9 +25,12 @@ pub fn acceleration(
         return [0.0, 0.0];
     }
     let (mut ax, mut ay) = (0.0, 0.0);
-    let xa = c.pairs.pos(a);
-    for k in row {
-        let b = c.nl.indices[k] as usize;
+    let pairs = c.pairs;
+    // Row a's values, read once (the same expressions as per pair, so the same bits).
+    let (xa, ua, va, mu_a, r0_a, h_a) = (pairs.pos(a), p.u[a], p.v[a], p.mu[a], p.rho0[a], pairs.h[a]);
+    let entries = c.nl.indices[row.clone()].iter().zip(&pairs.f[row.clone()]);
+    for (k, (&b, &f)) in row.zip(entries) {
+        let b = b as usize;
         if p.is_solid(b) {
             if let Some(normals) = solid_normals {
                 let acc = crate::physics::fsi::viscous_pair(c, normals, beta_max, a, b, k, 1.0);
@@ -36,18 +39,19 @@ pub fn acceleration(
             }
             continue;
         }
-        let (dx, dy) = c.pairs.sep_from(xa, b);
+        let (dx, dy) = pairs.sep_from(xa, b);
         let (ux, uy, mu_b) = if p.is_liquid(b) {
-            (p.u[a] - p.u[b], p.v[a] - p.v[b], p.mu[b])
+            (ua - p.u[b], va - p.v[b], p.mu[b])
         } else {
             debug_assert_eq!(p.kind_of(b), Kind::Wall);
             let beta = walls::ghost_beta(p, b, dx, dy, beta_max);
             // The ghost particle takes the fluid's viscosity (seed section V).
-            (beta * (p.u[a] - p.u[b]), beta * (p.v[a] - p.v[b]), p.mu[a])
+            (beta * (ua - p.u[b]), beta * (va - p.v[b]), mu_a)
         };
         let r2 = dx * dx + dy * dy;
-        let xdotgrad = c.pairs.f[k] * r2; // x_ab·∇_a W_ab ≤ 0
-        let s = p.mass[b] * (p.mu[a] + mu_b) * xdotgrad / (p.rho0[a] * p.rho0[b] * (r2 + eta2(c.pairs.h_ab(a, b))));
+        let xdotgrad = f * r2; // x_ab·∇_a W_ab ≤ 0
+        let h_ab = 0.5 * (h_a + pairs.h[b]);
+        let s = p.mass[b] * (mu_a + mu_b) * xdotgrad / (r0_a * p.rho0[b] * (r2 + eta2(h_ab)));
         ax += s * ux;
         ay += s * uy;
     }
