@@ -113,14 +113,14 @@ fn main() -> ExitCode {
                 return code;
             }
             let opts = RunOptions { out, t_end, force, pressure, quiet, restart };
-            finish(run(&case, &opts), quiet, &table)
+            finish(on_pool(|| run(&case, &opts)), quiet, &table)
         }
         Command::Resume { out, t_end, threads, quiet } => {
             if let Err(code) = set_threads(threads) {
                 return code;
             }
             let opts = RunOptions { t_end, quiet, ..Default::default() };
-            finish(resume(&out, &opts), quiet, &table)
+            finish(on_pool(|| resume(&out, &opts)), quiet, &table)
         }
         Command::Inspect { checkpoint } => inspect(&checkpoint),
         Command::Bench { sizes, cases, pressure, cg_method, threads, steps, repeat, csv } => {
@@ -148,7 +148,7 @@ fn main() -> ExitCode {
                 return code;
             }
             let out = out.unwrap_or_else(|| sphfsi::compare::default_out(&case));
-            match sphfsi::compare::compare(&case, &pressure, t_end, &out, false) {
+            match on_pool(|| sphfsi::compare::compare(&case, &pressure, t_end, &out, false)) {
                 Ok(_) => {
                     sphfsi::outln!(
                         "\nwritten: {}/compare.{{csv,md}}, compare_history.csv (plot: python3 tools/plot_compare.py {})",
@@ -181,6 +181,16 @@ fn main() -> ExitCode {
             }
         },
     }
+}
+
+/// Runs `f` on a worker of the global pool, as `bench` does on its own. The
+/// step's sequential parts then run on a thread of the pool, so each parallel
+/// loop forks there: from the main thread, each one is handed to the pool and
+/// waits for a sleeping worker to wake (about 150 futex calls per step on the
+/// seed case). The results do not change: every loop writes per particle and
+/// reduces in fixed blocks.
+fn on_pool<R: Send>(f: impl FnOnce() -> R + Send) -> R {
+    rayon::scope(|_| f())
 }
 
 fn set_threads(threads: Option<usize>) -> Result<(), ExitCode> {
