@@ -195,6 +195,38 @@ where
     });
 }
 
+/// Runs `f(a, range, out_row)` for every particle `a` in parallel, where
+/// `out_row` is `out[range]`, `a`'s part of a per-entry array (one value per
+/// neighbour-list entry): the per-entry gather. The rows go in blocks of at
+/// most 256, halved recursively, so nothing is allocated.
+pub fn gather_entries<T: Send, F>(nl: &NeighbourList, out: &mut [T], f: F)
+where
+    F: Fn(usize, std::ops::Range<usize>, &mut [T]) + Sync,
+{
+    struct Block<'a, T> {
+        lo: usize,
+        hi: usize,
+        out: &'a mut [T],
+    }
+    let off = &nl.offsets;
+    let all = Block { lo: 0, hi: nl.len(), out };
+    rayon::iter::split(all, |b| {
+        if b.hi - b.lo <= 256 {
+            return (b, None);
+        }
+        let mid = b.lo + (b.hi - b.lo) / 2;
+        let (left, right) = b.out.split_at_mut((off[mid] - off[b.lo]) as usize);
+        (Block { lo: b.lo, hi: mid, out: left }, Some(Block { lo: mid, hi: b.hi, out: right }))
+    })
+    .for_each(|b| {
+        let base = off[b.lo] as usize;
+        for a in b.lo..b.hi {
+            let r = off[a] as usize..off[a + 1] as usize;
+            f(a, r.clone(), &mut b.out[r.start - base..r.end - base]);
+        }
+    });
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -20,7 +20,6 @@ use crate::physics::{
     pressure_gradient, shifting, total_lagrangian, viscous,
 };
 use crate::verlet::VerletList;
-use rayon::prelude::*;
 use sphfsi_solvers::{PoissonOperator, PressureProblem, PressureSolver, SolveError, SolveStats};
 
 /// Physics settings that the step needs.
@@ -585,17 +584,8 @@ impl Stepper {
             let rho_t = &s.rho_t;
             let extrapolated = self.settings.extrapolated_walls;
             let dry = fluid_surface.is_some().then_some(&s.free[..]);
-            // Split the coefficient array into rows and fill them in parallel.
-            let mut rows: Vec<&mut [f64]> = Vec::with_capacity(n);
-            let mut rest = &mut s.coeff[..];
-            for a in 0..n {
-                let len = (nl.offsets[a + 1] - nl.offsets[a]) as usize;
-                let (head, tail) = rest.split_at_mut(len);
-                rows.push(head);
-                rest = tail;
-            }
-            rows.par_iter_mut().enumerate().with_min_len(256).for_each(|(a, out)| {
-                let row = nl.offsets[a] as usize..nl.offsets[a + 1] as usize;
+            // The coefficient array row by row, in parallel.
+            crate::pairs::gather_entries(nl, &mut s.coeff, |a, row, out| {
                 poisson::coefficients(&c, coupled, share, &c.p.mass, rho_t, a, row.clone(), out);
                 if extrapolated && c.p.kind[a] == Kind::Wall as u32 {
                     walls::extrapolation_coefficients(c.p, &nl.indices[row.clone()], out);

@@ -355,12 +355,11 @@ fn inverse_diagonal(a: &Csr) -> Vec<f64> {
 
 impl Amg {
     pub(super) fn new(sys: &System) -> Self {
-        let m = sys.mat.as_ref();
         let mut a = Csr {
             ncols: sys.n(),
-            ptr: m.symbolic().row_ptr().iter().map(|&k| k as usize).collect(),
-            idx: m.symbolic().col_idx().to_vec(),
-            val: m.val().to_vec(),
+            ptr: sys.row_ptr.iter().map(|&k| k as usize).collect(),
+            idx: sys.col_idx.clone(),
+            val: sys.val.clone(),
         };
         let mut levels = Vec::new();
         while a.nrows() > COARSEST {

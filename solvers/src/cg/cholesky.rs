@@ -124,8 +124,7 @@ pub(super) fn cholesky(
     if sys.singular && n == 1 {
         x[0] = 0.0;
     } else if sys.singular {
-        let m = sys.mat.as_ref();
-        let (ptr, idx, val) = (m.symbolic().row_ptr(), m.symbolic().col_idx(), m.val());
+        let (ptr, idx, val) = (&sys.row_ptr, &sys.col_idx, &sys.val);
         let mut p2 = Vec::with_capacity(n);
         let mut i2 = Vec::new();
         let mut v2 = Vec::new();
@@ -148,13 +147,13 @@ pub(super) fn cholesky(
         }
     } else {
         let mut rhs = Mat::<f64>::from_fn(n, 1, |i, _| sys.b[i]);
-        llt_solve(sys.mat.as_ref().transpose(), &mut rhs, cache)?;
+        llt_solve(sys.mat().transpose(), &mut rhs, cache)?;
         for (i, xi) in x.iter_mut().enumerate() {
             *xi = rhs[(i, 0)];
         }
     }
     w.resize(n);
-    let rel = residual(sys, x, &mut w.q, &mut w.r).sqrt() / sys.b_norm;
+    let rel = residual(sys, x, &mut w.q, &mut w.r, &mut w.partial).sqrt() / sys.b_norm;
     if !rel.is_finite() {
         return Err(non_finite(sys, x, 0));
     }

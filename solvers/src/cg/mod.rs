@@ -40,15 +40,19 @@
 //! largest asymmetry in [`CgReport::asymmetry`].
 
 mod amg;
+mod assembly;
 mod cholesky;
 mod reused;
 
-use crate::{PressureProblem, PressureSolver, SolveError, SolveStats, SolverState, reduce};
+use crate::{PressureProblem, PressureSolver, SolveError, SolveStats, SolverState};
+use assembly::Assembly;
+#[cfg(test)]
+use assembly::assemble;
 use cholesky::{SymbolicCache, cholesky};
 use faer::dyn_stack::{MemBuffer, MemStack};
 use faer::matrix_free::InitialGuessStatus;
 use faer::matrix_free::conjugate_gradient::{CgError, CgParams, conjugate_gradient, conjugate_gradient_scratch};
-use faer::sparse::{SparseRowMat, SymbolicSparseRowMat};
+use faer::sparse::{SparseRowMat, SparseRowMatRef, SymbolicSparseRowMat, SymbolicSparseRowMatRef};
 use faer::{Col, Mat, Par};
 use rayon::prelude::*;
 use reused::ReusedFactor;
@@ -144,6 +148,10 @@ pub struct ConjugateGradient {
     work: Work,
     symbolic: SymbolicCache,
     reused: ReusedFactor,
+    /// The assembled system, rebuilt in place each solve.
+    asm: Assembly,
+    /// The iterate over the unknowns.
+    x: Vec<f64>,
 }
 
 /// Scratch vectors of the PCG loop, kept between solves.
@@ -153,6 +161,8 @@ struct Work {
     z: Vec<f64>,
     d: Vec<f64>,
     q: Vec<f64>,
+    /// The per-block partial sums of the dot products.
+    partial: Vec<f64>,
 }
 
 impl Work {
@@ -173,6 +183,8 @@ impl ConjugateGradient {
             work: Work::default(),
             symbolic: SymbolicCache::default(),
             reused: ReusedFactor::default(),
+            asm: Assembly::default(),
+            x: Vec::new(),
         }
     }
 
@@ -200,6 +212,7 @@ impl Default for ConjugateGradient {
 }
 
 /// The reduced symmetric system S x = b (module docs; DESIGN.md m-scaling of eq. 23).
+#[derive(Default)]
 struct System {
     /// Full row of each unknown.
     rows: Vec<usize>,
@@ -207,7 +220,9 @@ struct System {
     keys: Vec<u32>,
     /// S in CSR form, columns sorted, diagonal stored. Symmetric, so its
     /// transpose view is S in CSC form.
-    mat: SparseRowMat<u32, f64>,
+    row_ptr: Vec<u32>,
+    col_idx: Vec<u32>,
+    val: Vec<f64>,
     /// 1 / S_ii: the Jacobi preconditioner.
     inv_diag: Vec<f64>,
     /// m_a rhs_a (projected onto the range when singular).
@@ -221,490 +236,66 @@ impl System {
     fn n(&self) -> usize {
         self.rows.len()
     }
-}
 
-/// Per-row validation (indices in range, B_ab finite and ≥ 0, m_a finite and
-/// > 0, rhs_a finite) of a non-Dirichlet row; returns Σ_{b≠a} B_ab.
-fn check_row(problem: &PressureProblem, a: usize) -> Result<f64, SolveError> {
-    let op = &problem.op;
-    let n = op.n();
-    let w = problem.weight[a];
-    if !(w.is_finite() && w > 0.0) {
-        return Err(SolveError::Malformed(format!("weight of row {a} is {w}, expected finite > 0")));
-    }
-    if !problem.rhs[a].is_finite() {
-        return Err(SolveError::Malformed(format!("rhs of row {a} is {}", problem.rhs[a])));
-    }
-    let mut diag = 0.0;
-    for k in op.row(a) {
-        let b = op.indices[k] as usize;
-        let c = op.coeff[k];
-        if b >= n {
-            return Err(SolveError::Malformed(format!("row {a} refers to column {b} of {n}")));
-        }
-        if !(c.is_finite() && c >= 0.0) {
-            return Err(SolveError::Malformed(format!("coefficient B({a},{b}) is {c}, expected finite ≥ 0")));
-        }
-        if b != a {
-            diag += c;
-        }
-    }
-    Ok(diag)
-}
-
-/// S over the kept unknowns in CSR form, with 1/S_ii and the largest relative asymmetry.
-struct Csr {
-    row_ptr: Vec<u32>,
-    col_idx: Vec<u32>,
-    val: Vec<f64>,
-    inv_diag: Vec<f64>,
-    asymmetry: f64,
-}
-
-/// The checks every assembly ends with: a finite positive diagonal and finite
-/// entries in each row, and (debug builds) the symmetry tolerance.
-fn check_assembled(
-    rows: &[usize],
-    rows_ok: impl Iterator<Item = bool>,
-    asymmetry: f64,
-    worst: (usize, usize),
-) -> Result<(), SolveError> {
-    for (i, ok) in rows_ok.enumerate() {
-        if !ok {
-            return Err(SolveError::NonFinite { row: rows[i], iterations: 0 });
-        }
-    }
-    if cfg!(debug_assertions) && asymmetry > SYMMETRY_TOLERANCE {
-        return Err(SolveError::Malformed(format!(
-            "m_a B_ab is not symmetric: relative asymmetry {asymmetry:e} between rows {} and {} (debug check)",
-            worst.0, worst.1
-        )));
-    }
-    Ok(())
-}
-
-/// Keeps in `asym` the largest |vr − vt| / max(vr, vt) of a row and its column.
-#[inline]
-fn track_asymmetry(asym: &mut (f64, usize), vr: f64, vt: f64, j: usize) {
-    let big = vr.max(vt);
-    if big > 0.0 {
-        let rel = (vr - vt).abs() / big;
-        if rel > asym.0 {
-            *asym = (rel, j);
-        }
-    }
-}
-
-/// One-pass assembly for the usual SPH input: every row strictly increasing
-/// in column and the mirror of every entry between kept unknowns present (a
-/// neighbour list's pattern is symmetric). The mirror value comes from a
-/// binary search in the other row; no per-row allocation. It forms the same
-/// sums in the same order as [`general_rows`], so S is bit for bit the same.
-/// `None` when the input is not of that form.
-/// For every entry k = (a, b) of the operator, the index of the entry
-/// (b, a), or `u32::MAX` when row b does not list a. The rows are strictly
-/// increasing (checked by the caller), so as a runs up, the entries (·, b)
-/// are met in the order row b lists them: one cursor per row, moved only
-/// forward, finds every mirror in one sequential pass over the entries (a
-/// binary search per entry was ~70 % of the assembly).
-fn mirrors(op: &crate::PoissonOperator) -> Vec<u32> {
-    let n = op.n();
-    let mut cursor: Vec<u32> = op.offsets[..n].to_vec();
-    let mut out = vec![u32::MAX; op.indices.len()];
-    for a in 0..n {
-        for k in op.row(a) {
-            let b = op.indices[k] as usize;
-            if b >= n {
-                continue; // a malformed row; check_row refuses it if it is read
-            }
-            let end = op.offsets[b + 1];
-            let mut c = cursor[b];
-            while c < end && (op.indices[c as usize] as usize) < a {
-                c += 1;
-            }
-            if c < end && op.indices[c as usize] as usize == a {
-                out[k] = c;
-                c += 1;
-            }
-            cursor[b] = c;
-        }
-    }
-    out
-}
-
-fn symmetric_rows(problem: &PressureProblem, rows: &[usize], unknown_of: &[u32]) -> Result<Option<Csr>, SolveError> {
-    let op = &problem.op;
-    let nu = rows.len();
-    let lens: Vec<Option<u32>> = rows
-        .par_iter()
-        .with_min_len(BLOCK / 4)
-        .map(|&a| {
-            let mut len = 1u32;
-            let mut last: Option<u32> = None;
-            for k in op.row(a) {
-                let b = op.indices[k];
-                if last.is_some_and(|l| b <= l) {
-                    return None;
-                }
-                last = Some(b);
-                if b as usize != a && unknown_of[b as usize] != u32::MAX {
-                    len += 1;
-                }
-            }
-            Some(len)
-        })
-        .collect();
-    let mut row_ptr = Vec::with_capacity(nu + 1);
-    row_ptr.push(0u32);
-    let mut total = 0u64;
-    for l in &lens {
-        let Some(l) = l else { return Ok(None) };
-        total += u64::from(*l);
-        if total > u64::from(u32::MAX) {
-            return Err(SolveError::Malformed(format!("{total} matrix entries exceed the u32 index range")));
-        }
-        row_ptr.push(total as u32);
-    }
-    let mirror = mirrors(op);
-    let nnz = total as usize;
-    let mut col_idx = vec![0u32; nnz];
-    let mut val = vec![0.0f64; nnz];
-    let mut slices: Vec<(usize, &mut [u32], &mut [f64])> = Vec::with_capacity(nu);
-    let (mut ci, mut vi) = (&mut col_idx[..], &mut val[..]);
-    for i in 0..nu {
-        let len = (row_ptr[i + 1] - row_ptr[i]) as usize;
-        let (c0, c1) = ci.split_at_mut(len);
-        let (v0, v1) = vi.split_at_mut(len);
-        slices.push((i, c0, v0));
-        (ci, vi) = (c1, v1);
-    }
-    // Per row: the diagonal, the largest asymmetry (value, column), whether every mirror was found.
-    let res: Vec<(f64, (f64, usize), bool)> = slices
-        .par_iter_mut()
-        .with_min_len(BLOCK / 4)
-        .map(|(i, cols, vals)| {
-            let i = *i;
-            let a = rows[i];
-            let m = problem.weight[a];
-            let (mut q, mut sum, mut eliminated) = (0usize, 0.0, 0.0);
-            let mut asym = (0.0f64, 0usize);
-            let mut diag_at = None;
-            for k in op.row(a) {
-                let b = op.indices[k] as usize;
-                if b == a {
-                    continue;
-                }
-                let vr = m * op.coeff[k];
-                let j = unknown_of[b];
-                if j == u32::MAX {
-                    eliminated += vr;
-                    continue;
-                }
-                let j = j as usize;
-                let vt = match mirror[k] {
-                    u32::MAX => return (0.0, asym, false),
-                    o => problem.weight[b] * op.coeff[o as usize],
-                };
-                track_asymmetry(&mut asym, vr, vt, j);
-                if diag_at.is_none() && j > i {
-                    diag_at = Some(q);
-                    cols[q] = i as u32;
-                    vals[q] = 0.0;
-                    q += 1;
-                }
-                let w = 0.5 * (vr + vt);
-                sum += w;
-                cols[q] = j as u32;
-                vals[q] = -w;
-                q += 1;
-            }
-            let at = diag_at.unwrap_or_else(|| {
-                cols[q] = i as u32;
-                vals[q] = 0.0;
-                q
-            });
-            let diag = sum + eliminated;
-            vals[at] = diag;
-            (diag, asym, true)
-        })
-        .collect();
-    if res.iter().any(|r| !r.2) {
-        return Ok(None);
-    }
-    let mut asymmetry = 0.0;
-    let mut worst = (0, 0);
-    for (i, r) in res.iter().enumerate() {
-        if r.1.0 > asymmetry {
-            asymmetry = r.1.0;
-            worst = (rows[i], rows[r.1.1]);
-        }
-    }
-    let ok = res.iter().enumerate().map(|(i, r)| {
-        let row = &val[row_ptr[i] as usize..row_ptr[i + 1] as usize];
-        r.0.is_finite() && r.0 > 0.0 && row.iter().all(|v| v.is_finite())
-    });
-    check_assembled(rows, ok, asymmetry, worst)?;
-    let inv_diag = res.iter().map(|r| 1.0 / r.0).collect();
-    Ok(Some(Csr { row_ptr, col_idx, val, inv_diag, asymmetry }))
-}
-
-/// The general assembly: rows in any column order, with duplicates, and
-/// patterns that are not symmetric (a missing mirror entry counts as zero).
-fn general_rows(problem: &PressureProblem, rows: &[usize], unknown_of: &[u32]) -> Result<Csr, SolveError> {
-    let op = &problem.op;
-    let nu = rows.len();
-    // Pass 2 (gather per unknown): the m-scaled row R_i, sorted by column with
-    // duplicates summed, and the couplings to eliminated unknowns.
-    let half_rows: Vec<(Vec<(usize, f64)>, f64)> = rows
-        .par_iter()
-        .with_min_len(BLOCK / 4)
-        .map(|&a| {
-            let m = problem.weight[a];
-            let mut entries = Vec::with_capacity(op.row(a).len());
-            let mut eliminated = 0.0;
-            for k in op.row(a) {
-                let b = op.indices[k] as usize;
-                if b == a {
-                    continue;
-                }
-                let v = m * op.coeff[k];
-                match unknown_of[b] {
-                    u32::MAX => eliminated += v,
-                    j => entries.push((j as usize, v)),
-                }
-            }
-            entries.sort_unstable_by_key(|e| e.0);
-            let mut merged: Vec<(usize, f64)> = Vec::with_capacity(entries.len());
-            for (j, v) in entries {
-                match merged.last_mut() {
-                    Some(last) if last.0 == j => last.1 += v,
-                    _ => merged.push((j, v)),
-                }
-            }
-            (merged, eliminated)
-        })
-        .collect();
-
-    // Transpose of R (counting sort; rows of T come out sorted by column).
-    let mut t_ptr = vec![0usize; nu + 1];
-    for (r, _) in &half_rows {
-        for &(j, _) in r {
-            t_ptr[j + 1] += 1;
-        }
-    }
-    for j in 0..nu {
-        t_ptr[j + 1] += t_ptr[j];
-    }
-    let mut fill = t_ptr.clone();
-    let mut t_idx = vec![0usize; t_ptr[nu]];
-    let mut t_val = vec![0.0; t_ptr[nu]];
-    for (i, (r, _)) in half_rows.iter().enumerate() {
-        for &(j, v) in r {
-            t_idx[fill[j]] = i;
-            t_val[fill[j]] = v;
-            fill[j] += 1;
-        }
+    /// S as faer's matrix view (its invariants checked, O(nnz)), for the
+    /// factorisations and faer's CG.
+    fn mat(&self) -> SparseRowMatRef<'_, u32, f64> {
+        let n = self.n();
+        SparseRowMatRef::new(SymbolicSparseRowMatRef::new_checked(n, n, &self.row_ptr, None, &self.col_idx), &self.val)
     }
 
-    // Pass 3 (per unknown): merge R_i with (Rᵀ)_i, average, insert the diagonal.
-    struct SymRow {
-        cols: Vec<usize>,
-        vals: Vec<f64>,
-        asym: (f64, usize),
-        diag: f64,
+    /// An owned copy of S in faer's form.
+    fn to_faer(&self) -> SparseRowMat<u32, f64> {
+        let n = self.n();
+        let sym = SymbolicSparseRowMat::new_checked(n, n, self.row_ptr.clone(), None, self.col_idx.clone());
+        SparseRowMat::new(sym, self.val.clone())
     }
-    let sym_rows: Vec<SymRow> = half_rows
-        .par_iter()
-        .enumerate()
-        .with_min_len(BLOCK / 4)
-        .map(|(i, (r, eliminated))| {
-            let t = (&t_idx[t_ptr[i]..t_ptr[i + 1]], &t_val[t_ptr[i]..t_ptr[i + 1]]);
-            let mut cols = Vec::with_capacity(r.len() + 1);
-            let mut vals = Vec::with_capacity(r.len() + 1);
-            let mut asym = (0.0f64, 0usize);
-            let mut sum = 0.0;
-            let (mut p, mut q) = (0, 0);
-            let mut diag_at = None;
-            while p < r.len() || q < t.0.len() {
-                let jr = r.get(p).map_or(usize::MAX, |e| e.0);
-                let jt = t.0.get(q).copied().unwrap_or(usize::MAX);
-                let j = jr.min(jt);
-                let vr = if jr == j {
-                    p += 1;
-                    r[p - 1].1
-                } else {
-                    0.0
-                };
-                let vt = if jt == j {
-                    q += 1;
-                    t.1[q - 1]
-                } else {
-                    0.0
-                };
-                track_asymmetry(&mut asym, vr, vt, j);
-                if diag_at.is_none() && j > i {
-                    diag_at = Some(cols.len());
-                    cols.push(i);
-                    vals.push(0.0);
-                }
-                let w = 0.5 * (vr + vt);
-                sum += w;
-                cols.push(j);
-                vals.push(-w);
-            }
-            let at = diag_at.unwrap_or_else(|| {
-                cols.push(i);
-                vals.push(0.0);
-                cols.len() - 1
-            });
-            let diag = sum + eliminated;
-            vals[at] = diag;
-            SymRow { cols, vals, asym, diag }
-        })
-        .collect();
-
-    let mut asymmetry = 0.0;
-    let mut worst = (0, 0);
-    for (i, s) in sym_rows.iter().enumerate() {
-        if s.asym.0 > asymmetry {
-            asymmetry = s.asym.0;
-            worst = (rows[i], rows[s.asym.1]);
-        }
-    }
-    let ok = sym_rows.iter().map(|s| s.diag.is_finite() && s.diag > 0.0 && s.vals.iter().all(|v| v.is_finite()));
-    check_assembled(rows, ok, asymmetry, worst)?;
-
-    let nnz: usize = sym_rows.iter().map(|s| s.cols.len()).sum();
-    if u32::try_from(nnz).is_err() {
-        return Err(SolveError::Malformed(format!("{nnz} matrix entries exceed the u32 index range")));
-    }
-    let mut row_ptr = Vec::with_capacity(nu + 1);
-    let mut col_idx = Vec::with_capacity(nnz);
-    let mut val = Vec::with_capacity(nnz);
-    let mut inv_diag = Vec::with_capacity(nu);
-    row_ptr.push(0u32);
-    for s in &sym_rows {
-        col_idx.extend(s.cols.iter().map(|&c| c as u32));
-        val.extend_from_slice(&s.vals);
-        row_ptr.push(col_idx.len() as u32);
-        inv_diag.push(1.0 / s.diag);
-    }
-    Ok(Csr { row_ptr, col_idx, val, inv_diag, asymmetry })
-}
-
-/// Assembles S = diag(m)·A and b = m ∘ rhs over the kept unknowns, symmetrised
-/// by averaging: S_ab = −(m_a B_ab + m_b B_ba)/2 and S_aa = Σ_b (−S_ab) plus
-/// m_a Σ B_ab over the eliminated neighbours (for exactly symmetric input this
-/// is S_aa = m_a Σ_b B_ab up to round-off). Self entries B_aa are dropped: they
-/// do not act in Σ_b B_ab (P_a − P_b).
-fn assemble(problem: &PressureProblem) -> Result<System, SolveError> {
-    problem.check()?;
-    let op = &problem.op;
-    let n = op.n();
-    if op.offsets.windows(2).any(|w| w[0] > w[1]) || op.offsets.last().is_some_and(|&e| e as usize > op.indices.len()) {
-        return Err(SolveError::Malformed("offsets are not a non-decreasing row index into indices".into()));
-    }
-
-    // Pass 1: validate the rows that will be read, find the kept unknowns.
-    let diag: Vec<Result<f64, SolveError>> = (0..n)
-        .into_par_iter()
-        .with_min_len(BLOCK)
-        .map(|a| if problem.dirichlet[a] { Ok(0.0) } else { check_row(problem, a) })
-        .collect();
-    let mut unknown_of = vec![u32::MAX; n];
-    let mut rows = Vec::new();
-    for (a, d) in diag.into_iter().enumerate() {
-        if d? > 0.0 {
-            unknown_of[a] = rows.len() as u32;
-            rows.push(a);
-        }
-    }
-    let singular = problem.is_singular();
-    let nu = rows.len();
-
-    let Csr { row_ptr, col_idx, val, inv_diag, asymmetry } = match symmetric_rows(problem, &rows, &unknown_of)? {
-        Some(csr) => csr,
-        None => general_rows(problem, &rows, &unknown_of)?,
-    };
-    let mat = SparseRowMat::new(SymbolicSparseRowMat::new_checked(nu, nu, row_ptr, None, col_idx), val);
-
-    // b = m ∘ rhs, projected onto the range (Σ b = 0) in the singular case.
-    let mut b: Vec<f64> = rows.iter().map(|&a| problem.weight[a] * problem.rhs[a]).collect();
-    if singular && nu > 0 {
-        let m: Vec<f64> = rows.iter().map(|&a| problem.weight[a]).collect();
-        let mean = reduce::sum(&b) / reduce::sum(&m);
-        for (bi, mi) in b.iter_mut().zip(&m) {
-            *bi -= mi * mean;
-        }
-    }
-    let b_sq: Vec<f64> = b.iter().map(|x| x * x).collect();
-    let b_norm = reduce::sum(&b_sq).sqrt();
-    if !b_norm.is_finite() {
-        return Err(SolveError::NonFinite { row: rows.first().copied().unwrap_or(0), iterations: 0 });
-    }
-    let keys = match problem.ids {
-        Some(ids) => rows.iter().map(|&a| ids[a]).collect(),
-        None => rows.iter().map(|&a| a as u32).collect(),
-    };
-    Ok(System { rows, keys, mat, inv_diag, b, b_norm, singular, asymmetry })
 }
 
 /// y = S x, S the m-scaled operator of seed eq. 23 (row gathers); returns xᵀ y
-/// (fixed-block reduction).
-fn spmv_dot(sys: &System, x: &[f64], y: &mut [f64]) -> f64 {
-    let m = sys.mat.as_ref();
-    let (ptr, idx, val) = (m.symbolic().row_ptr(), m.symbolic().col_idx(), m.val());
-    let partial: Vec<f64> = y
-        .par_chunks_mut(BLOCK)
-        .enumerate()
-        .map(|(c, yc)| {
-            let mut acc = 0.0;
-            for (k, yi) in yc.iter_mut().enumerate() {
-                let i = c * BLOCK + k;
-                let (lo, hi) = (ptr[i] as usize, ptr[i + 1] as usize);
-                let mut s = 0.0;
-                for (&j, &v) in idx[lo..hi].iter().zip(&val[lo..hi]) {
-                    s += v * x[j as usize];
-                }
-                *yi = s;
-                acc += x[i] * s;
+/// (fixed-block reduction through `partial`).
+fn spmv_dot(sys: &System, x: &[f64], y: &mut [f64], partial: &mut Vec<f64>) -> f64 {
+    let (ptr, idx, val) = (&sys.row_ptr, &sys.col_idx, &sys.val);
+    partial.resize(y.len().div_ceil(BLOCK), 0.0);
+    y.par_chunks_mut(BLOCK).zip(partial.par_iter_mut()).enumerate().for_each(|(c, (yc, pc))| {
+        let mut acc = 0.0;
+        for (k, yi) in yc.iter_mut().enumerate() {
+            let i = c * BLOCK + k;
+            let (lo, hi) = (ptr[i] as usize, ptr[i + 1] as usize);
+            let mut s = 0.0;
+            for (&j, &v) in idx[lo..hi].iter().zip(&val[lo..hi]) {
+                s += v * x[j as usize];
             }
-            acc
-        })
-        .collect();
+            *yi = s;
+            acc += x[i] * s;
+        }
+        *pc = acc;
+    });
     partial.iter().sum()
 }
 
 /// r = b − S x, the residual of the m-scaled seed eq. 23 (q is scratch); returns rᵀ r.
-fn residual(sys: &System, x: &[f64], q: &mut [f64], r: &mut [f64]) -> f64 {
-    spmv_dot(sys, x, q);
-    let partial: Vec<f64> = (r.par_chunks_mut(BLOCK), q.par_chunks(BLOCK), sys.b.par_chunks(BLOCK))
+fn residual(sys: &System, x: &[f64], q: &mut [f64], r: &mut [f64], partial: &mut Vec<f64>) -> f64 {
+    spmv_dot(sys, x, q, partial);
+    (r.par_chunks_mut(BLOCK), q.par_chunks(BLOCK), sys.b.par_chunks(BLOCK), partial.par_iter_mut())
         .into_par_iter()
-        .map(|(r, q, b)| {
+        .for_each(|(r, q, b, pc)| {
             let mut acc = 0.0;
             for ((ri, qi), bi) in r.iter_mut().zip(q).zip(b) {
                 *ri = bi - qi;
                 acc += *ri * *ri;
             }
-            acc
-        })
-        .collect();
+            *pc = acc;
+        });
     partial.iter().sum()
 }
 
-/// z = M⁻¹ r with M = diag S (Jacobi, the diagonal of seed eq. 24); returns rᵀ z.
-fn precondition(sys: &System, r: &[f64], z: &mut [f64]) -> f64 {
-    let partial: Vec<f64> = (z.par_chunks_mut(BLOCK), r.par_chunks(BLOCK), sys.inv_diag.par_chunks(BLOCK))
-        .into_par_iter()
-        .map(|(z, r, m)| {
-            let mut acc = 0.0;
-            for ((zi, ri), mi) in z.iter_mut().zip(r).zip(m) {
-                *zi = mi * ri;
-                acc += ri * *zi;
-            }
-            acc
-        })
-        .collect();
+/// rᵀ z in fixed blocks through `partial` (thread-count independent).
+fn dot(r: &[f64], z: &[f64], partial: &mut Vec<f64>) -> f64 {
+    partial.resize(r.len().div_ceil(BLOCK), 0.0);
+    (r.par_chunks(BLOCK), z.par_chunks(BLOCK), partial.par_iter_mut()).into_par_iter().for_each(|(r, z, pc)| {
+        *pc = r.iter().zip(z).map(|(a, b)| a * b).sum::<f64>();
+    });
     partial.iter().sum()
 }
 
@@ -715,30 +306,51 @@ trait Preconditioner {
 }
 
 /// M = diag S: the diagonal of seed eq. 24.
-struct JacobiPreconditioner;
+#[derive(Default)]
+struct JacobiPreconditioner {
+    partial: Vec<f64>,
+}
 
 impl Preconditioner for JacobiPreconditioner {
+    /// z = M⁻¹ r with M = diag S; returns rᵀ z.
     fn apply(&mut self, sys: &System, r: &[f64], z: &mut [f64]) -> f64 {
-        precondition(sys, r, z)
+        let partial = &mut self.partial;
+        partial.resize(r.len().div_ceil(BLOCK), 0.0);
+        (z.par_chunks_mut(BLOCK), r.par_chunks(BLOCK), sys.inv_diag.par_chunks(BLOCK), partial.par_iter_mut())
+            .into_par_iter()
+            .for_each(|(z, r, m, pc)| {
+                let mut acc = 0.0;
+                for ((zi, ri), mi) in z.iter_mut().zip(r).zip(m) {
+                    *zi = mi * ri;
+                    acc += ri * *zi;
+                }
+                *pc = acc;
+            });
+        partial.iter().sum()
     }
 }
 
 /// The PCG step x += α d, r −= α q (q = S d); returns rᵀ r.
 fn update(alpha: f64, x: &mut [f64], w: &mut Work) -> f64 {
-    let partial: Vec<f64> =
-        (x.par_chunks_mut(BLOCK), w.r.par_chunks_mut(BLOCK), w.d.par_chunks(BLOCK), w.q.par_chunks(BLOCK))
-            .into_par_iter()
-            .map(|(x, r, d, q)| {
-                let mut rr = 0.0;
-                for (((xi, ri), di), qi) in x.iter_mut().zip(r).zip(d).zip(q) {
-                    *xi += alpha * di;
-                    *ri -= alpha * qi;
-                    rr += *ri * *ri;
-                }
-                rr
-            })
-            .collect();
-    partial.iter().sum()
+    w.partial.resize(x.len().div_ceil(BLOCK), 0.0);
+    (
+        x.par_chunks_mut(BLOCK),
+        w.r.par_chunks_mut(BLOCK),
+        w.d.par_chunks(BLOCK),
+        w.q.par_chunks(BLOCK),
+        w.partial.par_iter_mut(),
+    )
+        .into_par_iter()
+        .for_each(|(x, r, d, q, pc)| {
+            let mut rr = 0.0;
+            for (((xi, ri), di), qi) in x.iter_mut().zip(r).zip(d).zip(q) {
+                *xi += alpha * di;
+                *ri -= alpha * qi;
+                rr += *ri * *ri;
+            }
+            *pc = rr;
+        });
+    w.partial.iter().sum()
 }
 
 /// Outcome of an iterative solve on the reduced system.
@@ -773,7 +385,7 @@ fn pcg(
     w.resize(n);
     history.clear();
     let bn = sys.b_norm;
-    let mut rr = residual(sys, x, &mut w.q, &mut w.r);
+    let mut rr = residual(sys, x, &mut w.q, &mut w.r, &mut w.partial);
     let mut rz = pc.apply(sys, &w.r, &mut w.z);
     w.d.copy_from_slice(&w.z);
     history.push(rz.sqrt());
@@ -784,7 +396,7 @@ fn pcg(
             return Err(non_finite(sys, x, iter));
         }
         if rr.sqrt() <= tol * bn {
-            let rr_true = residual(sys, x, &mut w.q, &mut w.r);
+            let rr_true = residual(sys, x, &mut w.q, &mut w.r, &mut w.partial);
             let rel = rr_true.sqrt() / bn;
             if rel <= tol || restarts >= MAX_RESTARTS {
                 return Ok(Outcome { iterations: iter, relative_residual: rel, converged: rel <= tol });
@@ -798,7 +410,7 @@ fn pcg(
         if iter >= max_iterations {
             break;
         }
-        let dq = spmv_dot(sys, &w.d, &mut w.q);
+        let dq = spmv_dot(sys, &w.d, &mut w.q, &mut w.partial);
         if !dq.is_finite() {
             return Err(non_finite(sys, &w.q, iter));
         }
@@ -821,7 +433,7 @@ fn pcg(
         history.push(rz.sqrt());
         on_iterate(x);
     }
-    let rel = residual(sys, x, &mut w.q, &mut w.r).sqrt() / bn;
+    let rel = residual(sys, x, &mut w.q, &mut w.r, &mut w.partial).sqrt() / bn;
     if !rel.is_finite() {
         return Err(non_finite(sys, x, iter));
     }
@@ -832,7 +444,7 @@ fn pcg(
 /// `InitialGuessStatus::MaybeNonZero` always (faer 0.24.4 never sets r = b with `Zero`).
 fn faer_cg(sys: &System, x: &mut [f64], tol: f64, max_iterations: u32, w: &mut Work) -> Result<Outcome, SolveError> {
     let n = sys.n();
-    let a = sys.mat.as_ref().transpose(); // CSC view of Sᵀ = S
+    let a = sys.mat().transpose(); // CSC view of Sᵀ = S
     let precond = Col::<f64>::from_fn(n, |i| sys.inv_diag[i]).into_diagonal();
     let b = Mat::<f64>::from_fn(n, 1, |i, _| sys.b[i]);
     let mut xm = Mat::<f64>::from_fn(n, 1, |i, _| x[i]);
@@ -856,7 +468,7 @@ fn faer_cg(sys: &System, x: &mut [f64], tol: f64, max_iterations: u32, w: &mut W
         *xi = xm[(i, 0)];
     }
     w.resize(n);
-    let rel = residual(sys, x, &mut w.q, &mut w.r).sqrt() / sys.b_norm;
+    let rel = residual(sys, x, &mut w.q, &mut w.r, &mut w.partial).sqrt() / sys.b_norm;
     if !rel.is_finite() {
         return Err(non_finite(sys, x, iterations));
     }
@@ -882,21 +494,24 @@ impl ConjugateGradient {
             return Err(SolveError::Malformed(format!("tolerance {} is not finite and ≥ 0", s.tolerance)));
         }
         let t0 = Instant::now();
-        let sys = {
+        {
             let _g = tracing::info_span!("ppe_assembly").entered();
-            assemble(problem)?
-        };
+            self.asm.assemble(problem)?;
+        }
+        let sys = &self.asm.sys;
         let t1 = Instant::now();
         self.report.unknowns = sys.n();
-        self.report.nonzeros = sys.mat.compute_nnz();
+        self.report.nonzeros = sys.col_idx.len();
         self.report.asymmetry = sys.asymmetry;
 
         let n = sys.n();
-        let mut x: Vec<f64> = if s.warm_start && s.method != CgMethod::Cholesky {
-            sys.rows.iter().map(|&a| if p[a].is_finite() { p[a] } else { 0.0 }).collect()
+        let x = &mut self.x;
+        x.clear();
+        if s.warm_start && s.method != CgMethod::Cholesky {
+            x.extend(sys.rows.iter().map(|&a| if p[a].is_finite() { p[a] } else { 0.0 }));
         } else {
-            vec![0.0; n]
-        };
+            x.resize(n, 0.0);
+        }
         let outcome = if n == 0 || sys.b_norm == 0.0 {
             // Nothing to solve, or b = 0: the solution is P = 0 (up to a constant when singular).
             x.fill(0.0);
@@ -905,36 +520,27 @@ impl ConjugateGradient {
             match s.method {
                 CgMethod::Pcg => {
                     let _g = tracing::info_span!("ppe_pcg").entered();
-                    let pc = &mut JacobiPreconditioner;
-                    pcg(&sys, pc, &mut x, s.tolerance, s.max_iterations, &mut self.work, &mut self.history, on_iterate)?
+                    let pc = &mut JacobiPreconditioner::default();
+                    pcg(sys, pc, x, s.tolerance, s.max_iterations, &mut self.work, &mut self.history, on_iterate)?
                 }
-                CgMethod::FaerCg => faer_cg(&sys, &mut x, s.tolerance, s.max_iterations, &mut self.work)?,
-                CgMethod::Cholesky => cholesky(&sys, &mut x, &mut self.work, &mut self.symbolic)?,
-                CgMethod::CholeskyPcg => self.reused.solve(&sys, &mut x, &s, &mut self.work, &mut self.history)?,
+                CgMethod::FaerCg => faer_cg(sys, x, s.tolerance, s.max_iterations, &mut self.work)?,
+                CgMethod::Cholesky => cholesky(sys, x, &mut self.work, &mut self.symbolic)?,
+                CgMethod::CholeskyPcg => self.reused.solve(sys, x, &s, &mut self.work, &mut self.history)?,
                 CgMethod::AmgPcg => {
                     let mut pc = {
                         let _g = tracing::info_span!("ppe_amg_setup").entered();
-                        amg::Amg::new(&sys)
+                        amg::Amg::new(sys)
                     };
                     self.report.amg_levels = pc.sizes().len();
                     let _g = tracing::info_span!("ppe_pcg").entered();
-                    pcg(
-                        &sys,
-                        &mut pc,
-                        &mut x,
-                        s.tolerance,
-                        s.max_iterations,
-                        &mut self.work,
-                        &mut self.history,
-                        on_iterate,
-                    )?
+                    pcg(sys, &mut pc, x, s.tolerance, s.max_iterations, &mut self.work, &mut self.history, on_iterate)?
                 }
             }
         };
         let t2 = Instant::now();
 
         p.fill(0.0);
-        for (&a, &xi) in sys.rows.iter().zip(&x) {
+        for (&a, &xi) in sys.rows.iter().zip(x.iter()) {
             p[a] = xi;
         }
         if sys.singular {
@@ -983,6 +589,7 @@ mod tests {
     use std::f64::consts::PI;
 
     /// A synthetic SPH pressure problem (owned arrays).
+    #[derive(Clone)]
     struct Synthetic {
         offsets: Vec<u32>,
         indices: Vec<u32>,
@@ -1260,8 +867,7 @@ mod tests {
     /// ‖e‖²_S = Σ_{pairs} (−S_ij)(e_i − e_j)² + Σ_i (Σ_j S_ij) e_i² (the second
     /// sum vanishes when singular): blind to the constant null space, no cancellation.
     fn a_norm_sq(sys: &System, e: &[f64]) -> f64 {
-        let m = sys.mat.as_ref();
-        let (ptr, idx, val) = (m.symbolic().row_ptr(), m.symbolic().col_idx(), m.val());
+        let (ptr, idx, val) = (&sys.row_ptr, &sys.col_idx, &sys.val);
         let mut total = 0.0;
         for i in 0..sys.n() {
             let mut row_sum = 0.0;
@@ -1303,11 +909,12 @@ mod tests {
             let e0: Vec<f64> = x.iter().zip(&exact).map(|(a, b)| a - b).collect();
             errs.push(a_norm_sq(&sys, &e0).sqrt());
             let mut history = Vec::new();
-            let out = pcg(&sys, &mut JacobiPreconditioner, &mut x, 1e-10, 10_000, &mut w, &mut history, |xk| {
-                let e: Vec<f64> = xk.iter().zip(&exact).map(|(a, b)| a - b).collect();
-                errs.push(a_norm_sq(&sys, &e).sqrt());
-            })
-            .unwrap();
+            let out =
+                pcg(&sys, &mut JacobiPreconditioner::default(), &mut x, 1e-10, 10_000, &mut w, &mut history, |xk| {
+                    let e: Vec<f64> = xk.iter().zip(&exact).map(|(a, b)| a - b).collect();
+                    errs.push(a_norm_sq(&sys, &e).sqrt());
+                })
+                .unwrap();
             assert!(out.converged);
             assert_eq!(history.len(), errs.len());
             for k in 1..errs.len() {
@@ -1328,6 +935,52 @@ mod tests {
                 history.len() - 1,
                 &rises[..rises.len().min(12)]
             );
+        }
+    }
+
+    /// The one-pass assembly (sorted rows) and the general one (the same rows
+    /// with a zero duplicate of each row's first entry, which the general
+    /// assembly merges exactly) give S and b bit for bit, and so does a
+    /// reassembly into the kept buffers on 1, 2 and 3 threads (the mirrors
+    /// are found in one chunk per thread).
+    #[test]
+    fn one_pass_and_general_assembly_agree_bit_for_bit() {
+        for (label, s) in [("dirichlet", lattice(30, 30, false, 0.4, 5)), ("periodic", lattice(30, 30, true, 0.4, 6))] {
+            let fast = assemble(&s.problem()).unwrap();
+            let mut rev = s.clone();
+            (rev.offsets, rev.indices, rev.coeff) = (vec![0], Vec::new(), Vec::new());
+            for a in 0..s.offsets.len() - 1 {
+                for k in s.offsets[a] as usize..s.offsets[a + 1] as usize {
+                    rev.indices.push(s.indices[k]);
+                    rev.coeff.push(s.coeff[k]);
+                    if k == s.offsets[a] as usize {
+                        rev.indices.push(s.indices[k]);
+                        rev.coeff.push(0.0);
+                    }
+                }
+                rev.offsets.push(rev.indices.len() as u32);
+            }
+            let general = assemble(&rev.problem()).unwrap();
+            let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+            let same = |a: &System, b: &System| {
+                a.row_ptr == b.row_ptr
+                    && a.col_idx == b.col_idx
+                    && bits(&a.val) == bits(&b.val)
+                    && bits(&a.inv_diag) == bits(&b.inv_diag)
+                    && bits(&a.b) == bits(&b.b)
+                    && a.rows == b.rows
+                    && a.keys == b.keys
+            };
+            assert!(same(&fast, &general), "{label}: one-pass and general assembly differ");
+            for threads in [1, 2, 3] {
+                let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
+                let mut asm = Assembly::default();
+                pool.install(|| {
+                    asm.assemble(&rev.problem()).unwrap();
+                    asm.assemble(&s.problem()).unwrap();
+                });
+                assert!(same(&asm.sys, &fast), "{label}, {threads} threads: the kept buffers differ");
+            }
         }
     }
 

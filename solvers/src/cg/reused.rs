@@ -36,12 +36,11 @@
 //! and deterministic), so a resumed run continues exactly.
 
 use super::cholesky::{SymbolicCache, cholesky, factorize, solve_in_place};
-use super::{BLOCK, CgSettings, Outcome, Preconditioner, System, Work, non_finite, pcg, residual};
+use super::{CgSettings, Outcome, Preconditioner, System, Work, dot, non_finite, pcg, residual};
 use crate::{SolveError, SolverState};
-use faer::Mat;
+use faer::MatMut;
 use faer::dyn_stack::{MemBuffer, StackReq};
 use faer::sparse::{SparseRowMat, SymbolicSparseRowMat};
-use rayon::prelude::*;
 
 /// The factor kept between solves, and the S it was made from.
 #[derive(Default)]
@@ -57,8 +56,8 @@ pub(super) struct ReusedFactor {
     l_values: Vec<f64>,
     /// The factor rounded to f32, what PCG preconditions with.
     l32: Vec<f32>,
-    /// Scratch of the triangular solves.
-    mem: Option<MemBuffer>,
+    /// The preconditioner's vectors and the triangular solves' scratch.
+    buffers: Buffers,
     /// Numeric factorisations done so far (`CgReport`).
     pub(super) factorisations: u64,
 }
@@ -122,30 +121,22 @@ impl ReusedFactor {
         if self.usable_for(sys) {
             let cap = s.refactor_iterations.min(s.max_iterations);
             let _g = tracing::info_span!("ppe_pcg").entered();
-            let mem = self.mem.take().unwrap_or_else(|| MemBuffer::new(StackReq::EMPTY));
-            let mut pc = FactorPreconditioner {
-                f: self,
-                column: Mat::zeros(self.keys.len(), 1),
-                column32: Mat::zeros(self.keys.len(), 1),
-                mem,
-            };
+            let mut buffers = std::mem::take(&mut self.buffers);
+            let mut pc = FactorPreconditioner { f: self, b: &mut buffers };
             let out = pcg(sys, &mut pc, x, s.tolerance, cap, w, history, |_| {});
-            self.mem = Some(pc.mem);
+            self.buffers = buffers;
             let out = out?;
             if out.converged {
                 return Ok(out);
             }
             spent = out.iterations;
         }
-        self.refresh(sys.keys.clone(), sys.mat.clone())?;
-        let mut rhs = Mat::<f64>::from_fn(sys.n(), 1, |i, _| sys.b[i]);
-        let mem = self.mem.get_or_insert_with(|| MemBuffer::new(StackReq::EMPTY));
-        solve_in_place(&self.cache, &self.l_values, rhs.as_mut(), mem);
-        for (i, xi) in x.iter_mut().enumerate() {
-            *xi = rhs[(i, 0)];
-        }
+        self.refresh(sys.keys.clone(), sys.to_faer())?;
+        x.copy_from_slice(&sys.b);
+        let mem = self.buffers.mem.get_or_insert_with(|| MemBuffer::new(StackReq::EMPTY));
+        solve_in_place(&self.cache, &self.l_values, MatMut::from_column_major_slice_mut(x, sys.n(), 1), mem);
         w.resize(sys.n());
-        let rel = residual(sys, x, &mut w.q, &mut w.r).sqrt() / sys.b_norm;
+        let rel = residual(sys, x, &mut w.q, &mut w.r, &mut w.partial).sqrt() / sys.b_norm;
         if !rel.is_finite() {
             return Err(non_finite(sys, x, spent));
         }
@@ -199,53 +190,52 @@ impl ReusedFactor {
 /// M⁻¹ = (L Lᵀ)⁻¹ of the kept factor, sequential.
 struct FactorPreconditioner<'a> {
     f: &'a ReusedFactor,
-    column: Mat<f64>,
-    column32: Mat<f32>,
-    mem: MemBuffer,
+    b: &'a mut Buffers,
+}
+
+/// The preconditioner's vectors, kept between solves (`ReusedFactor::buffers`).
+#[derive(Default)]
+struct Buffers {
+    /// r in the factor's order (f64, then f32), and the solve's result.
+    column: Vec<f64>,
+    column32: Vec<f32>,
+    mem: Option<MemBuffer>,
+    partial: Vec<f64>,
 }
 
 impl Preconditioner for FactorPreconditioner<'_> {
     fn apply(&mut self, sys: &System, r: &[f64], z: &mut [f64]) -> f64 {
-        let map = &self.f.map;
+        let (map, k) = (&self.f.map, self.f.keys.len());
+        let b = &mut *self.b;
+        b.column.clear();
         if map.is_empty() {
-            for (i, ri) in r.iter().enumerate() {
-                self.column[(i, 0)] = *ri;
-            }
+            b.column.extend_from_slice(r);
         } else {
             // The shared unknowns into the factor's order, zeros for the rest.
-            for j in 0..self.f.keys.len() {
-                self.column[(j, 0)] = 0.0;
-            }
+            b.column.resize(k, 0.0);
             for (&o, ri) in map.iter().zip(r) {
                 if o != u32::MAX {
-                    self.column[(o as usize, 0)] = *ri;
+                    b.column[o as usize] = *ri;
                 }
             }
         }
         // In f32 (`l32`): half the bytes of L streamed per solve. Within
         // the factor's staleness (an earlier step's S) the rounding is lost:
         // the seed channel takes 6.2 iterations per step with either.
-        let k = self.f.keys.len();
-        for j in 0..k {
-            self.column32[(j, 0)] = self.column[(j, 0)] as f32;
-        }
-        solve_in_place(&self.f.cache, &self.f.l32, self.column32.as_mut(), &mut self.mem);
-        for j in 0..k {
-            self.column[(j, 0)] = f64::from(self.column32[(j, 0)]);
+        b.column32.clear();
+        b.column32.extend(b.column.iter().map(|&v| v as f32));
+        let mem = b.mem.get_or_insert_with(|| MemBuffer::new(StackReq::EMPTY));
+        solve_in_place(&self.f.cache, &self.f.l32, MatMut::from_column_major_slice_mut(&mut b.column32, k, 1), mem);
+        for (c, &c32) in b.column.iter_mut().zip(&b.column32) {
+            *c = f64::from(c32);
         }
         if map.is_empty() {
-            for (i, zi) in z.iter_mut().enumerate() {
-                *zi = self.column[(i, 0)];
-            }
+            z.copy_from_slice(&b.column);
         } else {
             for (i, (&o, zi)) in map.iter().zip(z.iter_mut()).enumerate() {
-                *zi = if o == u32::MAX { r[i] * sys.inv_diag[i] } else { self.column[(o as usize, 0)] };
+                *zi = if o == u32::MAX { r[i] * sys.inv_diag[i] } else { b.column[o as usize] };
             }
         }
-        let partial: Vec<f64> = (r.par_chunks(BLOCK), z.par_chunks(BLOCK))
-            .into_par_iter()
-            .map(|(r, z)| r.iter().zip(z).map(|(a, b)| a * b).sum::<f64>())
-            .collect();
-        partial.iter().sum()
+        dot(r, z, &mut b.partial)
     }
 }
