@@ -1,7 +1,9 @@
 //! Turek & Hron (2006) CFD2 (`cases/turek_hron_cfd2.toml`): a cylinder with a
 //! flag, one rigid `[[wall]]` given as the union of a circle and a polygon;
 //! FSI2 and FSI3 (`cases/turek_hron_fsi{2,3}.toml`): the flag an elastic
-//! `[[solid]]` clamped inside the cylinder.
+//! `[[solid]]` clamped inside the cylinder. Schäfer & Turek 2D-1
+//! (`cases/schaefer_turek_2d1.toml`): the cylinder alone, for the drag's
+//! convergence in dx.
 
 use sphfsi::Simulation;
 use sphfsi::particles::Kind;
@@ -104,6 +106,64 @@ fn cfd2_drag_and_lift_within_5_percent() {
     );
     assert!((drag / 136.7 - 1.0).abs() < 0.05, "drag {drag}");
     assert!((lift / 10.53 - 1.0).abs() < 0.05, "lift {lift}");
+}
+
+/// Mean drag (surface pressure + viscous, N/m) of the Schäfer–Turek 2D-1
+/// cylinder over the steps of 6–12 s, at the case's dx or at 10 mm (4-layer
+/// walls and 40 mm buffers then, the kernel support's need).
+fn schaefer_turek_drag(coarse: bool) -> f64 {
+    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("cases/schaefer_turek_2d1.toml");
+    let mut src = std::fs::read_to_string(&path).unwrap();
+    if coarse {
+        for (from, to) in [
+            ("dx = 0.005", "dx = 0.01"),
+            ("x = [-0.03, 0.0]", "x = [-0.04, 0.0]"),
+            ("x = [2.5, 2.53]", "x = [2.5, 2.54]"),
+            ("x = [-0.05, 2.55]\ny = [-0.02, 0.0]", "x = [-0.06, 2.56]\ny = [-0.04, 0.0]"),
+            ("x = [-0.05, 2.55]\ny = [0.41, 0.43]", "x = [-0.06, 2.56]\ny = [0.41, 0.45]"),
+        ] {
+            assert!(src.contains(from), "the case file no longer has `{from}`");
+            src = src.replace(from, to);
+        }
+    }
+    let file = path.display().to_string();
+    let c = sphfsi::case::parse(&src, &file).unwrap();
+    let mut sim = Simulation::new(c, &file, &src).unwrap();
+    let bodies = sphfsi::forces::body_blocks(&sim.case);
+    let pieces = sphfsi::surface_pressure::body_samples(&sim.case, &bodies);
+    sim.advance_to(6.0, |_| {}).unwrap();
+    let (mut drag, mut n) = (0.0, 0u64);
+    sim.advance_to(12.0, |s| {
+        let (_, vi) = sphfsi::forces::forces(s, &bodies)[0];
+        drag += sphfsi::surface_pressure::surface_pressure(s, &pieces)[0][0] + vi[0];
+        n += 1;
+    })
+    .unwrap();
+    drag / n as f64
+}
+
+/// Schäfer & Turek (1996) 2D-1 (`cases/schaefer_turek_2d1.toml`): the drag
+/// converges at first order in dx to the benchmark's. Its bounds c_D in
+/// [5.57, 5.59] are 11.14–11.18 N/m at ρ = 1000 kg/m³; the first-order
+/// Richardson value 2 D(5 mm) − D(10 mm) must fall within 1 % of 11.16 N/m,
+/// and the error at 5 mm must be at most 0.6 of the one at 10 mm. Session
+/// 19 (output frames): +11.8 % and +5.8 %, Richardson 11.14 N/m. About
+/// 30 min on one core.
+#[test]
+#[ignore]
+fn schaefer_turek_2d1_drag_converges_at_first_order() {
+    let reference = 11.159;
+    let (coarse, fine) = (schaefer_turek_drag(true), schaefer_turek_drag(false));
+    let richardson = 2.0 * fine - coarse;
+    let err = |d: f64| d / reference - 1.0;
+    eprintln!(
+        "drag at 10 mm {coarse:.3} N/m ({:+.2} %), at 5 mm {fine:.3} ({:+.2} %), Richardson {richardson:.3} ({:+.2} %)",
+        100.0 * err(coarse),
+        100.0 * err(fine),
+        100.0 * err(richardson)
+    );
+    assert!(err(richardson).abs() < 0.01, "Richardson value {richardson}");
+    assert!(err(fine).abs() <= 0.6 * err(coarse).abs(), "no first-order convergence: {coarse} -> {fine}");
 }
 
 /// The FSI cases: the flag's solid takes the lattice points of its rectangle
