@@ -147,8 +147,8 @@ fn schaefer_turek_drag(coarse: bool) -> f64 {
 /// [5.57, 5.59] are 11.14–11.18 N/m at ρ = 1000 kg/m³; the first-order
 /// Richardson value 2 D(5 mm) − D(10 mm) must fall within 1 % of 11.16 N/m,
 /// and the error at 5 mm must be at most 0.6 of the one at 10 mm. Session
-/// 19 (output frames): +11.8 % and +5.8 %, Richardson 11.14 N/m. About
-/// 30 min on one core.
+/// 19: +8.27 % and +3.93 %, Richardson 11.114 N/m (−0.41 %), 24 min on one
+/// core beside other work.
 #[test]
 #[ignore]
 fn schaefer_turek_2d1_drag_converges_at_first_order() {
