@@ -68,6 +68,18 @@ fn check_assembled(
     Ok(())
 }
 
+/// The largest of the rows' asymmetries (value, column unknown) and the pair
+/// of problem rows it lies between (the first such row on a tie).
+fn worst_asymmetry(rows: &[usize], asym: impl Iterator<Item = (f64, usize)>) -> (f64, (usize, usize)) {
+    let (mut asymmetry, mut worst) = (0.0, (0, 0));
+    for (i, (a, j)) in asym.enumerate() {
+        if a > asymmetry {
+            (asymmetry, worst) = (a, (rows[i], rows[j]));
+        }
+    }
+    (asymmetry, worst)
+}
+
 /// Keeps in `asym` the largest |vr − vt| / max(vr, vt) of a row and its column.
 #[inline]
 fn track_asymmetry(asym: &mut (f64, usize), vr: f64, vt: f64, j: usize) {
@@ -117,15 +129,17 @@ pub(super) struct Assembly {
 /// ≥ the chunk's current row (one binary search per row and chunk). A mirror
 /// is an index, one and the same however the entries are cut.
 fn mirrors(op: &crate::PoissonOperator, out: &mut Vec<u32>, cursors: &mut Vec<Vec<u32>>) {
-    let (n, nnz) = (op.n(), op.indices.len());
+    let n = op.n();
     out.clear();
-    out.resize(nnz, u32::MAX);
-    if nnz == 0 {
+    out.resize(op.indices.len(), u32::MAX);
+    // The entries the rows cover (a problem may list more; none reads them).
+    let nnz = op.offsets.get(n).map_or(0, |&e| e as usize);
+    if n == 0 || nnz == 0 {
         return;
     }
     let chunk = nnz.div_ceil(rayon::current_num_threads().max(1));
     cursors.resize_with(nnz.div_ceil(chunk), Vec::new);
-    out.par_chunks_mut(chunk).zip(cursors.par_iter_mut()).enumerate().for_each(|(c, (out, cursor))| {
+    out[..nnz].par_chunks_mut(chunk).zip(cursors.par_iter_mut()).enumerate().for_each(|(c, (out, cursor))| {
         cursor.clear();
         cursor.resize(n, u32::MAX);
         let k0 = c * chunk;
@@ -134,6 +148,9 @@ fn mirrors(op: &crate::PoissonOperator, out: &mut Vec<u32>, cursors: &mut Vec<Ve
         for (k, o) in (k0..).zip(out.iter_mut()) {
             while op.offsets[a + 1] as usize <= k {
                 a += 1;
+            }
+            if k < op.offsets[a] as usize {
+                continue; // before the first row: in no row
             }
             let b = op.indices[k] as usize;
             if b >= n {
@@ -321,14 +338,7 @@ impl Assembly {
         if found.iter().any(|r| !r.complete) {
             return Ok(false);
         }
-        let mut asymmetry = 0.0;
-        let mut worst = (0, 0);
-        for (i, r) in found.iter().enumerate() {
-            if r.asym.0 > asymmetry {
-                asymmetry = r.asym.0;
-                worst = (rows[i], rows[r.asym.1]);
-            }
-        }
+        let (asymmetry, worst) = worst_asymmetry(rows, found.iter().map(|r| r.asym));
         let ok = found.iter().enumerate().map(|(i, r)| {
             let row = &sys.val[row_ptr[i] as usize..row_ptr[i + 1] as usize];
             r.diag.is_finite() && r.diag > 0.0 && row.iter().all(|v| v.is_finite())
@@ -512,14 +522,7 @@ fn general_rows(problem: &PressureProblem, rows: &[usize], unknown_of: &[u32]) -
         })
         .collect();
 
-    let mut asymmetry = 0.0;
-    let mut worst = (0, 0);
-    for (i, s) in sym_rows.iter().enumerate() {
-        if s.asym.0 > asymmetry {
-            asymmetry = s.asym.0;
-            worst = (rows[i], rows[s.asym.1]);
-        }
-    }
+    let (asymmetry, worst) = worst_asymmetry(rows, sym_rows.iter().map(|s| s.asym));
     let ok = sym_rows.iter().map(|s| s.diag.is_finite() && s.diag > 0.0 && s.vals.iter().all(|v| v.is_finite()));
     check_assembled(rows, ok, asymmetry, worst)?;
 

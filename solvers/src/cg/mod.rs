@@ -972,6 +972,18 @@ mod tests {
                     && a.keys == b.keys
             };
             assert!(same(&fast, &general), "{label}: one-pass and general assembly differ");
+            // Entries outside every row (before the first, after the last) are not read.
+            let mut padded = s.clone();
+            padded.offsets.iter_mut().for_each(|o| *o += 2);
+            padded.indices.splice(0..0, [7, 3]);
+            padded.coeff.splice(0..0, [1.0, 2.0]);
+            padded.indices.extend([1, 0]);
+            padded.coeff.extend([3.0, 4.0]);
+            for threads in [1, 2] {
+                let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
+                let sys = pool.install(|| assemble(&padded.problem()).unwrap());
+                assert!(same(&sys, &fast), "{label}, {threads} threads: entries outside the rows were read");
+            }
             for threads in [1, 2, 3] {
                 let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
                 let mut asm = Assembly::default();
