@@ -208,22 +208,8 @@ fn drive(
         let header: Vec<&str> = header.iter().map(|s| s.as_str()).collect();
         Some(open(&out.join("sections.csv"), &header)?)
     };
-    // The fluid's force on bodies (forces.csv, forces.rs).
-    let bodies = crate::forces::body_blocks(&sim.case);
-    let surface = crate::surface_pressure::body_samples(&sim.case, &bodies);
-    let mut force_file = if bodies.is_empty() {
-        None
-    } else {
-        let mut header = vec!["t".to_string()];
-        for (name, _) in &bodies {
-            for part in ["pressure", "viscous", "total", "surface_pressure"] {
-                header.push(format!("{name}_fx_{part}"));
-                header.push(format!("{name}_fy_{part}"));
-            }
-        }
-        let header: Vec<&str> = header.iter().map(|s| s.as_str()).collect();
-        Some(open(&out.join("forces.csv"), &header)?)
-    };
+    // The fluid's force on bodies (forces.csv: force_log.rs, forces.rs).
+    let mut force_log = crate::force_log::ForceLog::open(&sim, &out, fresh, t0)?;
     let band = crate::sim::section_band(&sim.case);
     // The channel's diagnostics (channel.csv): a case with an inlet or an
     // outlet and at least two sections, the first and last being the inflow
@@ -257,7 +243,9 @@ fn drive(
     std::fs::create_dir_all(&ck_dir)?;
     let ck_spec = sim.case.checkpoint;
 
-    let mut write_outputs = |sim: &Simulation, iters_mean: f64, frame: u64| -> anyhow::Result<()> {
+    // forces.csv is handed in: the step callback writes it too (its own cadence).
+    type Forces = Option<crate::force_log::ForceLog>;
+    let mut write_outputs = |sim: &Simulation, iters_mean: f64, frame: u64, fl: &mut Forces| -> anyhow::Result<()> {
         let _g = tracing::info_span!("output").entered();
         diag.row(&[
             sim.t,
@@ -283,13 +271,8 @@ fn drive(
             }
             w.row(&row)?;
         }
-        if let Some(w) = force_file.as_mut() {
-            let mut row = vec![sim.t];
-            let on_surface = crate::surface_pressure::surface_pressure(sim, &surface);
-            for ((pr, vi), su) in crate::forces::forces(sim, &bodies).into_iter().zip(on_surface) {
-                row.extend([pr[0], pr[1], vi[0], vi[1], pr[0] + vi[0], pr[1] + vi[1], su[0], su[1]]);
-            }
-            w.row(&row)?;
+        if let Some(f) = fl.as_mut() {
+            f.at_output(sim)?;
         }
         if let Some((w, solid_tracers, y_axis)) = channel_file.as_mut() {
             w.row(&channel_row(sim, &sections, band, solid_tracers, *y_axis))?;
@@ -309,7 +292,10 @@ fn drive(
         Ok(ckio::write(&ck_dir, &ck::snapshot(sim, progress), ck_spec.keep)?)
     };
     if fresh {
-        write_outputs(&sim, 0.0, 0)?;
+        write_outputs(&sim, 0.0, 0, &mut force_log)?;
+        if let Some(f) = force_log.as_mut() {
+            f.after_step(&sim)?;
+        }
         progress.next_output = 1;
         progress.frame = 1;
         progress.last_output_t = sim.t;
@@ -359,13 +345,18 @@ fn drive(
                     bar.set_position((1000.0 * s.t / t_end) as u64);
                     bar.set_message(format!("{:.4e} s of {t_end:.4e} s, step {}, {rate:.0} steps/s", s.t, s.step));
                 }
+                // forces.csv on its own cadence, before any checkpoint of this step (force_log.rs).
+                if let Some(Err(e)) = force_log.as_mut().map(|f| f.after_step(s)) {
+                    ck_error = Some(anyhow::Error::from(e).context("writing forces.csv"));
+                    return false;
+                }
                 let by_steps = ck_spec.every_steps > 0 && s.step % ck_spec.every_steps == 0;
                 let by_time =
                     ck_spec.every_seconds > 0.0 && last_ck_time.elapsed().as_secs_f64() >= ck_spec.every_seconds;
                 if by_steps || by_time {
                     match write_checkpoint(s, &prog) {
                         Ok(p) => last_checkpoint = Some(p),
-                        Err(e) => ck_error = Some(e),
+                        Err(e) => ck_error = Some(e.context("writing a checkpoint")),
                     }
                     last_ck_time = Instant::now();
                 }
@@ -374,7 +365,7 @@ fn drive(
         };
         if let Some(e) = ck_error {
             bar.abandon();
-            return Err(e.context(format!("writing a checkpoint at step {}", sim.step)));
+            return Err(e.context(format!("at step {}", sim.step)));
         }
         match res {
             Err(e) => {
@@ -393,7 +384,7 @@ fn drive(
         }
         let steps = (sim.step - progress.step_at_output).max(1) as f64;
         let mean = (sim.pressure_iterations - progress.iters_at_output) as f64 / steps;
-        write_outputs(&sim, mean, progress.frame)?;
+        write_outputs(&sim, mean, progress.frame, &mut force_log)?;
         progress = RunProgress {
             next_output: if on_cadence { k + 1 } else { k },
             iters_at_output: sim.pressure_iterations,

@@ -36,6 +36,7 @@ fn the_shipped_cases_are_valid() {
         "pulsatile_channel",
         "pulsatile_channel_soft",
         "turek_hron_cfd2",
+        "schaefer_turek_2d1",
         "turek_hron_fsi2",
         "turek_hron_fsi3",
         "elastic_gate",
@@ -78,6 +79,14 @@ fn negative_elastic_courant_number() {
     let e = error_of(&src);
     assert!(e.starts_with("bad.toml") && e.contains("`time.elastic`"), "{e}");
     assert!(e.contains("dimensionless coefficient"), "{e}");
+}
+
+#[test]
+fn negative_force_cadence() {
+    let src = GOOD.replace("every = 0.0225       # s", "every = 0.0225\nforces_every = -0.001");
+    let e = error_of(&src);
+    assert!(e.starts_with("bad.toml") && e.contains("`output.forces_every`"), "{e}");
+    assert!(e.contains("expected a number of seconds ≥ 0 (0: every step)"), "{e}");
 }
 
 #[test]

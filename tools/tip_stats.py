@@ -11,7 +11,10 @@ or any CSV with a `t` column (forces.csv); `--column a+b+c` takes the sum of
 columns (the drag on cylinder + flag: cylinder_fx_surface_pressure+
 cylinder_fx_viscous+flag_fx_total).
 Over t >= t-start, the mean and amplitude are (max + min)/2 and (max - min)/2
-of the signal, the convention of the Turek-Hron benchmark tables; the
+of the signal, the convention of the Turek-Hron benchmark tables; the time
+mean (trapezoidal, over the samples' own times) is printed too: for a force
+that spikes between steps, sampled every step (`[output] forces_every = 0`),
+it is the mean to quote, as (max + min)/2 follows the spikes; the
 frequency is from the mean spacing of successive maxima (and of minima), with
 each extremum located by a parabola through the three samples around it.
 With --average-with, the signal is the mean of the two tracers' columns (the
@@ -94,8 +97,12 @@ def main():
     if cycles:
         print("  per cycle (t of the maximum, half of max - next min): "
               + ", ".join(f"{tm:.3f} {v:.4e}" for tm, v in cycles))
-    for name, val, ref in (("mean", mean, a.ref_mean), ("amplitude", amp, a.ref_amp), ("frequency", freq, a.ref_freq)):
-        line = f"  {name:9s} {val: .6e}"
+    span = t[-1] - t[0]
+    time_mean = sum(0.5 * (y[i] + y[i + 1]) * (t[i + 1] - t[i]) for i in range(len(t) - 1)) / span if span > 0 else y[0]
+    rows_out = (("mean", mean, a.ref_mean), ("time mean", time_mean, a.ref_mean), ("amplitude", amp, a.ref_amp),
+                ("frequency", freq, a.ref_freq))
+    for name, val, ref in rows_out:
+        line = f"  {name:10s} {val: .6e}"
         if ref is not None:
             line += f"   reference {ref: .6e}   error {100.0 * (val / ref - 1.0):+.2f} %"
         print(line)

@@ -677,6 +677,11 @@ impl Validator<'_> {
         if let Some(e) = case.output.every {
             self.positive(top("output"), "every", e, "s")?;
         }
+        if let Some(e) = case.output.forces_every
+            && !(e.is_finite() && e >= 0.0)
+        {
+            return Err(self.err(top("output"), "forces_every", "expected a number of seconds ≥ 0 (0: every step)"));
+        }
         for (i, p) in case.probe.iter().enumerate() {
             let loc = Loc { table: "probe", index: Some(i) };
             if p.points < 2 {

@@ -705,6 +705,12 @@ fn clump_n() -> i32 {
 pub struct OutputSpec {
     /// Interval between outputs of probes and diagnostics (s).
     pub every: Option<f64>,
+    /// Interval between the rows of forces.csv (s), on its own cadence: a
+    /// row after the first step that reaches each multiple of it (steps are
+    /// not shortened to land on it); 0: a row after every step. Unset: a
+    /// row at every output.
+    #[serde(default)]
+    pub forces_every: Option<f64>,
     /// Re-sort particles in Morton order every this many steps (0: never).
     #[serde(default = "sort_every")]
     pub sort_every: u64,
@@ -715,7 +721,7 @@ pub struct OutputSpec {
 
 impl Default for OutputSpec {
     fn default() -> Self {
-        OutputSpec { every: None, sort_every: sort_every(), vtk: true }
+        OutputSpec { every: None, forces_every: None, sort_every: sort_every(), vtk: true }
     }
 }
 
