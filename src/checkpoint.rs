@@ -130,6 +130,7 @@ pub fn incompatible_changes(old: &CaseFile, new: &CaseFile) -> Vec<&'static str>
     // checkpoint serves only cholesky-pcg, which refreshes it as usual.
     n.pressure.cg.method = old.pressure.cg.method;
     n.output.every = old.output.every;
+    n.output.forces_every = old.output.forces_every;
     n.output.vtk = old.output.vtk;
     n.checkpoint = old.checkpoint;
     n.case = old.case.clone();
@@ -188,6 +189,9 @@ pub fn allowed_changes(old: &CaseFile, new: &CaseFile) -> Vec<String> {
     }
     if old.output.every != new.output.every {
         v.push(format!("[output] every {:?} -> {:?}", old.output.every, new.output.every));
+    }
+    if old.output.forces_every != new.output.forces_every {
+        v.push(format!("[output] forces_every {:?} -> {:?}", old.output.forces_every, new.output.forces_every));
     }
     if old.output.vtk != new.output.vtk {
         v.push(format!("[output] vtk {} -> {}", old.output.vtk, new.output.vtk));

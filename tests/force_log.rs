@@ -158,3 +158,26 @@ fn a_killed_run_resumed_writes_the_uninterrupted_forces_csv() {
     }
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// A restart may switch forces.csv to its own cadence (a long run asked for
+/// finer force samples from where it stands): the rows written stay, the
+/// new ones follow every step.
+#[test]
+fn a_restart_may_change_the_force_cadence() {
+    let dir = scratch("switch");
+    let case = case(&dir, "");
+    let out = dir.join("run");
+    run(&["run", case.to_str().unwrap(), "--out", out.to_str().unwrap(), "--quiet", "--t-end", "0.03"]);
+    let text = std::fs::read_to_string(out.join("case.toml")).unwrap();
+    std::fs::write(out.join("case.toml"), text.replace("vtk = false", "vtk = false\nforces_every = 0")).unwrap();
+    let r = Command::new(BIN).args(["resume", out.to_str().unwrap()]).output().unwrap();
+    let msg = String::from_utf8_lossy(&r.stderr);
+    assert!(r.status.success(), "{msg}");
+    assert!(msg.contains("[output] forces_every None -> Some(0.0)"), "{msg}");
+    let t: Vec<f64> = rows(&out).into_iter().map(|(t, _)| t).collect();
+    assert!(t.windows(2).all(|w| w[1] > w[0]), "{t:?}");
+    // Outputs at 0, 0.02 and the stop at 0.03, then one row per step to 0.06.
+    assert_eq!(t.len(), 3 + 30, "{t:?}");
+    assert!((t[2] - 0.03).abs() < 1e-12 && (t[3] - 0.031).abs() < 1e-9, "{t:?}");
+    let _ = std::fs::remove_dir_all(&dir);
+}
