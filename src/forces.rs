@@ -54,16 +54,15 @@ pub fn forces(sim: &Simulation, bodies: &[(String, Vec<u32>)]) -> Vec<([f64; 2],
     let n = p.len();
     let domain = sim.stepper.settings.domain;
     let beta_max = sim.stepper.settings.beta_max;
-    let mut nl = NeighbourList::default();
-    if NeighbourSearch::new().build(&p.x, &p.y, &p.h, kernel::SUPPORT, &domain, &mut nl).is_err() {
+    let on_body: Vec<bool> = (0..n).map(|i| bodies.iter().any(|(_, ids)| ids.contains(&p.block[i]))).collect();
+    let Some(nl) = body_rows(p, &on_body, &domain) else {
         return vec![([f64::NAN; 2], [f64::NAN; 2]); bodies.len()];
-    }
+    };
     let mut pairs = Pairs::default();
     pairs.compute(&nl, &p.x, &p.y, &p.h, &domain);
     let c = Ctx { p, nl: &nl, pairs: &pairs };
     let normals = sim.stepper.solid_normals();
     let normals = (normals.len() == n).then_some(normals);
-    let on_body: Vec<bool> = (0..n).map(|i| bodies.iter().any(|(_, ids)| ids.contains(&p.block[i]))).collect();
     let mut per = vec![[0.0f64; 4]; n];
     gather(&nl, &mut per, |b, row| if on_body[b] { particle_force(&c, normals, beta_max, b, row) } else { [0.0; 4] });
     bodies
@@ -80,6 +79,56 @@ pub fn forces(sim: &Simulation, bodies: &[(String, Vec<u32>)]) -> Vec<([f64; 2],
             ([s[0], s[1]], [s[2], s[3]])
         })
         .collect()
+}
+
+/// The neighbour rows of the body particles (`on_body`), every other row
+/// empty: the search runs over the particles within a support of the
+/// bodies' bounding box (every particle along a periodic axis), and each
+/// kept row, mapped back to particle indices, is the full search's row (the
+/// same pair test; the map is increasing, so rows stay ascending). A force
+/// row after every step then costs a search of a few hundred particles, not
+/// of the whole case (2D-1 at 10 mm: 9.6 ms per row before). None when the
+/// search fails (non-finite positions).
+fn body_rows(
+    p: &crate::particles::Particles,
+    on_body: &[bool],
+    domain: &crate::neighbours::Domain,
+) -> Option<NeighbourList> {
+    let n = p.len();
+    if p.x.iter().chain(&p.y).chain(&p.h).any(|v| !v.is_finite()) {
+        return None;
+    }
+    let reach = kernel::SUPPORT * p.h.iter().copied().fold(0.0, f64::max);
+    let (mut lo, mut hi) = ([f64::INFINITY; 2], [f64::NEG_INFINITY; 2]);
+    for i in (0..n).filter(|&i| on_body[i]) {
+        for (d, v) in [p.x[i], p.y[i]].into_iter().enumerate() {
+            lo[d] = lo[d].min(v - reach);
+            hi[d] = hi[d].max(v + reach);
+        }
+    }
+    for d in 0..2 {
+        if domain.periodic[d].is_some() {
+            (lo[d], hi[d]) = (f64::NEG_INFINITY, f64::INFINITY);
+        }
+    }
+    let near: Vec<usize> =
+        (0..n).filter(|&i| (lo[0]..=hi[0]).contains(&p.x[i]) && (lo[1]..=hi[1]).contains(&p.y[i])).collect();
+    let pick = |v: &[f64]| near.iter().map(|&i| v[i]).collect::<Vec<f64>>();
+    let mut compact = NeighbourList::default();
+    NeighbourSearch::new().build(&pick(&p.x), &pick(&p.y), &pick(&p.h), kernel::SUPPORT, domain, &mut compact).ok()?;
+    let mut out = NeighbourList { offsets: Vec::with_capacity(n + 1), indices: Vec::new() };
+    out.offsets.push(0);
+    let mut c = 0;
+    for (a, &body) in on_body.iter().enumerate() {
+        if near.get(c) == Some(&a) {
+            if body {
+                out.indices.extend(compact.neighbours(c).iter().map(|&j| near[j as usize] as u32));
+            }
+            c += 1;
+        }
+        out.offsets.push(out.indices.len() as u32);
+    }
+    Some(out)
 }
 
 /// [pressure x, y, viscous x, y] of the fluid on body particle `b`.
@@ -140,4 +189,49 @@ fn wall_viscous(c: &Ctx, beta_max: f64, b: usize, row: std::ops::Range<usize>) -
         fy -= p.mass[a] * s * beta * (p.v[a] - p.v[b]);
     }
     [fx, fy]
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::neighbours::{Domain, brute_force};
+    use crate::particles::Particles;
+
+    /// The body rows of the search near the bodies are the full search's
+    /// rows, on open and periodic axes (a body across the seam); the other
+    /// rows are empty.
+    #[test]
+    fn body_rows_are_the_full_search_rows() {
+        let mut p = Particles::default();
+        let mut s = 11u64;
+        let mut rnd = || {
+            s = s.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+            (s >> 11) as f64 / (1u64 << 53) as f64
+        };
+        for _ in 0..900 {
+            let a = p.push_zeroed();
+            (p.x[a], p.y[a], p.h[a]) = (rnd(), 0.6 * rnd(), 0.012 + 0.006 * rnd());
+            // Two bodies: a disc in the middle and a strip across x = 0.
+            let (dx, dy) = (p.x[a] - 0.5, p.y[a] - 0.3);
+            p.block[a] = if dx * dx + dy * dy < 0.01 {
+                1
+            } else if !(0.05..=0.95).contains(&p.x[a]) {
+                2
+            } else {
+                0
+            };
+        }
+        for domain in [Domain { periodic: [None, None] }, Domain { periodic: [Some((0.0, 1.0)), None] }] {
+            let on_body: Vec<bool> = p.block.iter().map(|&b| b != 0).collect();
+            let got = body_rows(&p, &on_body, &domain).unwrap();
+            let all = brute_force(&p.x, &p.y, &p.h, kernel::SUPPORT, &domain);
+            let mut kept = 0;
+            for (a, &body) in on_body.iter().enumerate() {
+                let want: &[u32] = if body { all.neighbours(a) } else { &[] };
+                assert_eq!(got.neighbours(a), want, "row {a}, {domain:?}");
+                kept += want.len();
+            }
+            assert!(kept > 1000, "{kept} entries in the body rows");
+        }
+    }
 }
