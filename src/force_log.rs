@@ -6,9 +6,12 @@
 //! multiple k·Δ of the interval (every step for Δ = 0). Steps are not
 //! shortened to land on those times, so the trajectory is the same with or
 //! without the finer sampling; the row carries the time of its step. The
-//! point is the mean of a force that spikes between steps: Schäfer–Turek
-//! 2D-1 at D/Δx = 10 read +11.8 % of the benchmark's drag over its 13 output
-//! frames of 6–12 s and +8.3 % averaged over every step (session 19).
+//! point is the mean of a force that varies from step to step. It also
+//! showed why frames read high: outputs landed on their times by
+//! shortening the last two steps, on which the projection's pressure rose
+//! (Schäfer–Turek 2D-1 at D/Δx = 10: +5–6 % drag; its 13 frames of 6–12 s
+//! read +11.8 % of the benchmark, every step +8.3 %). Outputs now land in
+//! equal steps (`Simulation::advance_until`).
 //!
 //! Restarts: the rows are written (and flushed) in the step's callback
 //! before any checkpoint of that step, so a checkpoint at t has every row
@@ -111,8 +114,12 @@ impl ForceLog {
     }
 
     fn row(&mut self, sim: &Simulation) -> Result<(), CsvError> {
+        let _g = tracing::info_span!("forces").entered();
         let mut row = vec![sim.t];
-        let on_surface = crate::surface_pressure::surface_pressure(sim, &self.surface);
+        let on_surface = {
+            let _g = tracing::info_span!("forces_surface").entered();
+            crate::surface_pressure::surface_pressure(sim, &self.surface)
+        };
         for ((pr, vi), su) in crate::forces::forces(sim, &self.bodies).into_iter().zip(on_surface) {
             row.extend([pr[0], pr[1], vi[0], vi[1], pr[0] + vi[0], pr[1] + vi[1], su[0], su[1]]);
         }

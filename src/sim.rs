@@ -344,7 +344,7 @@ impl Simulation {
         Ok(r)
     }
 
-    /// Steps until `t_target`, shortening the last step to land on it.
+    /// Steps until `t_target`, in equal steps (at most the rule's) to land on it.
     pub fn advance_to(&mut self, t_target: f64, mut on_step: impl FnMut(&Simulation)) -> Result<(), StepError> {
         self.advance_until(t_target, |s| {
             on_step(s);
@@ -367,14 +367,19 @@ impl Simulation {
                 return Ok(true);
             }
             self.check_collapse(dt)?;
-            // Avoid a tiny last step: split the last two evenly.
-            // (A last step up to 1e-6 longer than dt absorbs the round-off of t.)
+            // Land on t_target in equal steps: the m = ⌈R/Δt⌉ steps left take
+            // R/m each, so the steps before an output are no shorter than the
+            // others. (Shortening only the last two, as before session 20,
+            // raised the projection's pressure on them: Turek–Hron CFD1's drag
+            // read 13 % high on those steps, and every output frame came
+            // after one; `force_log.rs`.) A step within 1e-6 of Δt is Δt, so a
+            // fixed step on its output cadence stays exact, and the last step
+            // (up to 1e-6 longer than Δt) absorbs the round-off of t.
             let dt = if remaining <= dt * (1.0 + 1e-6) {
                 remaining
-            } else if remaining < 2.0 * dt {
-                0.5 * remaining
             } else {
-                dt
+                let even = remaining / (remaining / (dt * (1.0 + 1e-6))).ceil();
+                if even >= dt * (1.0 - 1e-6) { dt } else { even }
             };
             self.step_once(dt)?;
             if !on_step(self) {
