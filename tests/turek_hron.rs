@@ -77,7 +77,9 @@ fn the_cylinder_and_flag_are_cut_from_the_channel() {
 /// t = 1.5 s), which the PPE lets swing by kPa from step to step: over
 /// 2.5–3 s it gave a lift of 1.4 N/m where the surface integral gives 10.6.
 /// Expected to fail: over the output frames of 4.5–5 s (session 13) the
-/// drag was 152.5 N/m (+11.5 %) and the lift 6.5 N/m (−38 %).
+/// drag was 152.5 N/m (+11.5 %) and the lift 6.5 N/m (−38 %); this test,
+/// over every step (session 20, 699 steps, 2055 s on 2 threads): drag
+/// 152.515 N/m (+11.57 %), lift 5.371 N/m (−49 %).
 #[test]
 #[ignore]
 fn cfd2_drag_and_lift_within_5_percent() {
