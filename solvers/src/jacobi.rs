@@ -34,11 +34,13 @@ pub struct Jacobi {
     pub settings: JacobiSettings,
     next: Vec<f64>,
     res2: Vec<f64>,
+    /// The consistent rhs (kept between solves).
+    b: Vec<f64>,
 }
 
 impl Jacobi {
     pub fn new(settings: JacobiSettings) -> Self {
-        Jacobi { settings, next: Vec::new(), res2: Vec::new() }
+        Jacobi { settings, next: Vec::new(), res2: Vec::new(), b: Vec::new() }
     }
 }
 
@@ -80,9 +82,9 @@ impl PressureSolver for Jacobi {
         if !s.warm_start {
             p.fill(0.0);
         }
-        let b = problem.consistent_rhs();
-        let b_sq: Vec<f64> = b.iter().map(|x| x * x).collect();
-        let b_norm = reduce::sum(&b_sq).sqrt();
+        problem.consistent_rhs_into(&mut self.b);
+        let b = &self.b;
+        let b_norm = reduce::weighted_sum(b, b).sqrt();
         self.next.resize(n, 0.0);
         self.res2.resize(n, 0.0);
         let mut stats = SolveStats::default();
@@ -90,7 +92,7 @@ impl PressureSolver for Jacobi {
         loop {
             let (next, res2) = (&mut self.next, &mut self.res2);
             next.par_iter_mut().zip(res2.par_iter_mut()).enumerate().with_min_len(1024).for_each(|(a, (pn, r2))| {
-                let (v, r) = jacobi_row(problem, &b, p, a, s.omega);
+                let (v, r) = jacobi_row(problem, b, p, a, s.omega);
                 *pn = v;
                 *r2 = r;
             });

@@ -152,21 +152,26 @@ impl PressureProblem<'_> {
     /// `Σ m_a rhs_a / Σ m_a` is removed (the range of the symmetrised operator
     /// is orthogonal to the constants); Dirichlet rows get 0.
     pub fn consistent_rhs(&self) -> Vec<f64> {
-        let mut b: Vec<f64> = self.rhs.iter().zip(self.dirichlet).map(|(&r, &d)| if d { 0.0 } else { r }).collect();
+        let mut b = Vec::new();
+        self.consistent_rhs_into(&mut b);
+        b
+    }
+
+    /// [`Self::consistent_rhs`] into `b` (a buffer kept by the solver).
+    pub fn consistent_rhs_into(&self, b: &mut Vec<f64>) {
+        b.clear();
+        b.extend(self.rhs.iter().zip(self.dirichlet).map(|(&r, &d)| if d { 0.0 } else { r }));
         if self.is_singular() {
-            let wb: Vec<f64> = b.iter().zip(self.weight).map(|(r, m)| r * m).collect();
-            let mean = reduce::sum(&wb) / reduce::sum(self.weight);
-            for r in &mut b {
+            let mean = reduce::weighted_sum(b, self.weight) / reduce::sum(self.weight);
+            for r in b.iter_mut() {
                 *r -= mean;
             }
         }
-        b
     }
 
     /// Removes the weighted mean of `p` (the reference level of a singular problem).
     pub fn remove_weighted_mean(&self, p: &mut [f64]) {
-        let wp: Vec<f64> = p.iter().zip(self.weight).map(|(x, m)| x * m).collect();
-        let mean = reduce::sum(&wp) / reduce::sum(self.weight);
+        let mean = reduce::weighted_sum(p, self.weight) / reduce::sum(self.weight);
         for x in p.iter_mut() {
             *x -= mean;
         }

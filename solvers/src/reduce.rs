@@ -8,7 +8,32 @@ use rayon::prelude::*;
 pub const CHUNK: usize = 4096;
 
 /// Σ x in a thread-count-independent order.
+///
+/// The chunks' sums are added in chunk order. Up to `STACK_CHUNKS` chunks
+/// (10⁶ values) they are kept on the stack, so that the sums of a step do not
+/// allocate; beyond, in a `Vec`. Either way the same values in the same order.
 pub fn sum(x: &[f64]) -> f64 {
-    let partial: Vec<f64> = x.par_chunks(CHUNK).map(|c| c.iter().sum::<f64>()).collect();
-    partial.iter().sum()
+    chunked(x.len(), |r| x[r].iter().sum::<f64>())
+}
+
+/// Σ x_i w_i in the order of [`sum`] over the products (the same value as
+/// `sum` of the vector of products, without the vector).
+pub fn weighted_sum(x: &[f64], w: &[f64]) -> f64 {
+    assert_eq!(x.len(), w.len(), "weighted_sum: lengths");
+    chunked(x.len(), |r| x[r.clone()].iter().zip(&w[r]).map(|(a, b)| a * b).sum::<f64>())
+}
+
+/// The chunk sums `part(chunk range)` over 0..n, added in chunk order.
+fn chunked(n: usize, part: impl Fn(std::ops::Range<usize>) -> f64 + Sync) -> f64 {
+    const STACK_CHUNKS: usize = 256;
+    let k = n.div_ceil(CHUNK);
+    let range = |c: usize| c * CHUNK..((c + 1) * CHUNK).min(n);
+    if k <= STACK_CHUNKS {
+        let mut partial = [0.0f64; STACK_CHUNKS];
+        partial[..k].par_iter_mut().enumerate().for_each(|(c, p)| *p = part(range(c)));
+        partial[..k].iter().sum()
+    } else {
+        let partial: Vec<f64> = (0..k).into_par_iter().map(|c| part(range(c))).collect();
+        partial.iter().sum()
+    }
 }

@@ -152,6 +152,8 @@ pub struct ConjugateGradient {
     asm: Assembly,
     /// The iterate over the unknowns.
     x: Vec<f64>,
+    /// `CgMethod::Pcg`'s preconditioner (its partial sums kept between solves).
+    jacobi: JacobiPreconditioner,
 }
 
 /// Scratch vectors of the PCG loop, kept between solves.
@@ -185,6 +187,7 @@ impl ConjugateGradient {
             reused: ReusedFactor::default(),
             asm: Assembly::default(),
             x: Vec::new(),
+            jacobi: JacobiPreconditioner::default(),
         }
     }
 
@@ -520,7 +523,7 @@ impl ConjugateGradient {
             match s.method {
                 CgMethod::Pcg => {
                     let _g = tracing::info_span!("ppe_pcg").entered();
-                    let pc = &mut JacobiPreconditioner::default();
+                    let pc = &mut self.jacobi;
                     pcg(sys, pc, x, s.tolerance, s.max_iterations, &mut self.work, &mut self.history, on_iterate)?
                 }
                 CgMethod::FaerCg => faer_cg(sys, x, s.tolerance, s.max_iterations, &mut self.work)?,

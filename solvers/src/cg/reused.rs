@@ -50,6 +50,13 @@ pub(super) struct ReusedFactor {
     /// Per unknown of the current system: its position in the factor, or
     /// `u32::MAX` for one the factor does not have (empty: the same unknowns).
     map: Vec<u32>,
+    /// The ids `map` was made for, and how many of them the factor has: a
+    /// re-sort changes the order of the unknowns once, and the steps until
+    /// the next factorisation keep that order (no search, no allocation).
+    map_keys: Vec<u32>,
+    map_shared: usize,
+    /// (id, position) of the factor's unknowns, sorted by id (made at each factorisation).
+    by_id: Vec<(u32, u32)>,
     /// The factored S (CSR; symmetric, so also its CSC), kept for checkpoints.
     mat: Option<SparseRowMat<u32, f64>>,
     cache: SymbolicCache,
@@ -70,36 +77,42 @@ const VAL: &str = "cholesky_pcg.val";
 impl ReusedFactor {
     /// Whether the kept factor can precondition `sys`; sets `map`.
     fn usable_for(&mut self, sys: &System) -> bool {
-        self.map.clear();
-        if self.mat.is_none() {
-            return false;
+        if self.mat.is_none() || self.keys == sys.keys {
+            self.map.clear();
+            self.map_keys.clear();
+            return self.mat.is_some();
         }
-        if self.keys == sys.keys {
-            return true;
+        if self.map_keys != sys.keys {
+            // Position of each id in the factor.
+            let (old, mut shared) = (&self.by_id, 0usize);
+            self.map.clear();
+            self.map.extend(sys.keys.iter().map(|k| match old.binary_search_by_key(k, |e| e.0) {
+                Ok(j) => {
+                    shared += 1;
+                    old[j].1
+                }
+                Err(_) => u32::MAX,
+            }));
+            self.map_keys.clear();
+            self.map_keys.extend_from_slice(&sys.keys);
+            self.map_shared = shared;
         }
-        // Position of each id in the factor (ids sorted with their positions).
-        let mut old: Vec<(u32, u32)> = self.keys.iter().enumerate().map(|(i, &k)| (k, i as u32)).collect();
-        old.sort_unstable();
-        let mut shared = 0usize;
-        self.map.extend(sys.keys.iter().map(|k| match old.binary_search_by_key(k, |e| e.0) {
-            Ok(j) => {
-                shared += 1;
-                old[j].1
-            }
-            Err(_) => u32::MAX,
-        }));
-        2 * shared >= sys.n().max(1)
+        2 * self.map_shared >= sys.n().max(1)
     }
 
     /// Factors `mat` (the S of the unknowns `keys`) and keeps both.
     fn refresh(&mut self, keys: Vec<u32>, mat: SparseRowMat<u32, f64>) -> Result<(), SolveError> {
         self.mat = None;
         self.map.clear();
+        self.map_keys.clear();
         factorize(mat.as_ref().transpose(), &mut self.cache, &mut self.l_values)?;
         self.l32.clear();
         self.l32.extend(self.l_values.iter().map(|&v| v as f32));
         self.factorisations += 1;
         self.keys = keys;
+        self.by_id.clear();
+        self.by_id.extend(self.keys.iter().enumerate().map(|(i, &k)| (k, i as u32)));
+        self.by_id.sort_unstable();
         self.mat = Some(mat);
         Ok(())
     }
