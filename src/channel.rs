@@ -13,7 +13,7 @@
 use crate::particles::{Kind, Particles};
 
 /// ∫Q dt through each section since t = 0 (m² per metre of depth).
-#[derive(Clone, Debug, Default, PartialEq)]
+#[derive(Clone, Debug, Default)]
 pub struct SectionVolumes {
     /// Section positions x_s (m).
     pub x: Vec<f64>,
@@ -23,18 +23,26 @@ pub struct SectionVolumes {
     pub rate: Vec<f64>,
     /// ∫₀ᵗ Q_s dt (m²).
     pub volume: Vec<f64>,
+    /// The rates' buffers, kept between steps (`section_with`).
+    parts: Vec<(u32, f64, usize)>,
+    next: Vec<f64>,
 }
 
 impl SectionVolumes {
     /// Integrals at zero, the rates of the state `p`.
     pub fn new(x: Vec<f64>, band: f64, p: &Particles) -> Self {
-        let mut s = SectionVolumes { volume: vec![0.0; x.len()], rate: Vec::new(), x, band };
-        s.rate = s.rates(p);
+        let mut s = SectionVolumes { volume: vec![0.0; x.len()], x, band, ..Default::default() };
+        s.rates(p);
+        std::mem::swap(&mut s.rate, &mut s.next);
         s
     }
 
-    fn rates(&self, p: &Particles) -> Vec<f64> {
-        self.x.iter().map(|&xs| crate::boundary::open::section(p, xs, self.band).0).collect()
+    /// The rates of the state `p` into `next`.
+    fn rates(&mut self, p: &Particles) {
+        self.next.clear();
+        for &xs in &self.x {
+            self.next.push(crate::boundary::open::section_with(p, xs, self.band, &mut self.parts).0);
+        }
     }
 
     /// After a step of `dt` that led to the state `p` (trapezoidal rule).
@@ -42,17 +50,18 @@ impl SectionVolumes {
         if self.x.is_empty() {
             return;
         }
-        let new = self.rates(p);
-        for ((v, q0), q1) in self.volume.iter_mut().zip(&self.rate).zip(&new) {
+        self.rates(p);
+        for ((v, q0), q1) in self.volume.iter_mut().zip(&self.rate).zip(&self.next) {
             *v += 0.5 * (q0 + q1) * dt;
         }
-        self.rate = new;
+        std::mem::swap(&mut self.rate, &mut self.next);
     }
 
     /// The rates of a restored state `p` (they are a function of it; the
     /// integrals come from the checkpoint).
     pub fn restore(&mut self, p: &Particles, volume: Vec<f64>) {
-        self.rate = self.rates(p);
+        self.rates(p);
+        std::mem::swap(&mut self.rate, &mut self.next);
         self.volume = volume;
     }
 }

@@ -62,6 +62,11 @@ macro_rules! particle_fields {
         pub const U32_FIELDS: &[FieldInfo] = &[
             $( FieldInfo { name: stringify!($iname), unit: $iunit, output: $iout }, )*
         ];
+        /// The number of `f64` and of `u32` fields: the field lists below are
+        /// arrays, so that listing them (each re-sort, each multi-rate
+        /// gathering) does not allocate.
+        pub const N_F64: usize = F64_FIELDS.len();
+        pub const N_U32: usize = U32_FIELDS.len();
 
         impl Particles {
             /// Number of particles.
@@ -76,18 +81,18 @@ macro_rules! particle_fields {
             }
 
             /// The `f64` fields, in the order of [`F64_FIELDS`].
-            pub fn f64_fields(&self) -> Vec<&[f64]> {
-                vec![ $( &self.$fname[..], )* ]
+            pub fn f64_fields(&self) -> [&[f64]; N_F64] {
+                [ $( &self.$fname[..], )* ]
             }
             /// The `u32` fields, in the order of [`U32_FIELDS`].
-            pub fn u32_fields(&self) -> Vec<&[u32]> {
-                vec![ $( &self.$iname[..], )* ]
+            pub fn u32_fields(&self) -> [&[u32]; N_U32] {
+                [ $( &self.$iname[..], )* ]
             }
-            pub fn f64_fields_mut(&mut self) -> Vec<&mut Vec<f64>> {
-                vec![ $( &mut self.$fname, )* ]
+            pub fn f64_fields_mut(&mut self) -> [&mut Vec<f64>; N_F64] {
+                [ $( &mut self.$fname, )* ]
             }
-            pub fn u32_fields_mut(&mut self) -> Vec<&mut Vec<u32>> {
-                vec![ $( &mut self.$iname, )* ]
+            pub fn u32_fields_mut(&mut self) -> [&mut Vec<u32>; N_U32] {
+                [ $( &mut self.$iname, )* ]
             }
         }
     };

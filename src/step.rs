@@ -103,6 +103,8 @@ pub struct Scratch {
     theta: Vec<f64>,
     /// A fluid-shaped inlet's row shape at tⁿ (`OpenBoundaries::inlet_shape`).
     inlet_shape: Vec<f64>,
+    /// The buffers' row sums (`OpenBoundaries::inlet_shape`, `impose`).
+    open_rows: crate::boundary::open::RowSums,
     /// Multi-rate: the accelerations held over the solids' sub-steps.
     held: Vec<[f64; 2]>,
     /// Per-particle factors of the pair terms, hoisted out of the pair loops:
@@ -242,8 +244,9 @@ impl Stepper {
                 self.reference.valid = false;
                 self.verlet.invalidate();
             }
-            self.s.inlet_shape = open.inlet_shape(p);
-            open.impose(p, t, &self.s.inlet_shape);
+            let s = &mut self.s;
+            open.inlet_shape(p, &mut s.open_rows, &mut s.inlet_shape);
+            open.impose(p, t, &s.inlet_shape, &mut s.open_rows);
         }
         let n = p.len();
 

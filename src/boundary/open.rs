@@ -120,32 +120,21 @@ impl OpenBoundaries {
     /// zero-gradient condition on the shape; the prescribed Womersley
     /// profile differs from the discrete near-wall solution at 1 mm and drove
     /// a corner vortex that broke the seed's pulse at 0.45 s, measured).
-    /// Empty for a profile inlet. Summed in index order.
-    pub fn inlet_shape(&self, p: &Particles) -> Vec<f64> {
-        let Some(b) = self.inlet.as_ref().filter(|b| b.follow_fluid) else { return Vec::new() };
-        let rows = b.profile.rows();
-        let mut sum = vec![[0.0f64; 2]; rows];
-        for i in 0..p.len() {
-            if p.is_fluid(i) && p.x[i] >= b.x[1] && p.x[i] < b.x[1] + b.strip && in_band(p.y[i], b.y, 0.0) {
-                let s = &mut sum[b.profile.row(p.y[i])];
-                s[0] += p.u[i];
-                s[1] += 1.0;
-            }
+    /// Empty for a profile inlet. Summed in index order. Into `shape`, with
+    /// the row sums in `rows` (both kept by the caller: no allocation per step).
+    pub fn inlet_shape(&self, p: &Particles, rows: &mut RowSums, shape: &mut Vec<f64>) {
+        shape.clear();
+        let Some(b) = self.inlet.as_ref().filter(|b| b.follow_fluid) else { return };
+        rows.sample(p, b.profile.rows(), |i| {
+            (p.is_fluid(i) && p.x[i] >= b.x[1] && p.x[i] < b.x[1] + b.strip && in_band(p.y[i], b.y, 0.0))
+                .then(|| b.profile.row(p.y[i]))
+        });
+        if !rows.means(shape) {
+            shape.resize(b.profile.rows(), 0.0);
+            return;
         }
-        let filled: Vec<usize> = (0..rows).filter(|&j| sum[j][1] > 0.0).collect();
-        if filled.is_empty() {
-            return vec![0.0; rows];
-        }
-        // Empty rows take the nearest filled row (lower first on a tie).
-        let mut d: Vec<f64> = (0..rows)
-            .map(|j| {
-                let k = *filled.iter().min_by_key(|&&k| k.abs_diff(j)).unwrap_or(&j);
-                sum[k][0] / sum[k][1]
-            })
-            .collect();
-        let mean = d.iter().sum::<f64>() / rows as f64;
-        d.iter_mut().for_each(|v| *v -= mean);
-        d
+        let mean = shape.iter().sum::<f64>() / shape.len() as f64;
+        shape.iter_mut().for_each(|v| *v -= mean);
     }
 
     /// Whether the inlet's pressure rows hold only the source of the imposed
@@ -180,7 +169,8 @@ impl OpenBoundaries {
     /// Sets the velocity of buffer particles at time t: the inlet profile, and
     /// the outlet's zero-gradient extrapolation of the fluid's u upstream (v = 0). Sums run
     /// in index order (sequential): the result does not depend on threads.
-    pub fn impose(&self, p: &mut Particles, t: f64, shape: &[f64]) {
+    /// `rows` holds the outlet's row sums (kept by the caller).
+    pub fn impose(&self, p: &mut Particles, t: f64, shape: &[f64], rows: &mut RowSums) {
         if let Some(b) = &self.inlet {
             for i in 0..p.len() {
                 if p.kind[i] == Kind::Inlet as u32 {
@@ -189,27 +179,17 @@ impl OpenBoundaries {
             }
         }
         if let Some(b) = &self.outlet {
-            let rows = ((b.y[1] - b.y[0]) / b.dx).round().max(1.0) as usize;
-            let row = |y: f64| (((y - b.y[0]) / b.dx).floor().max(0.0) as usize).min(rows - 1);
-            let mut sum = vec![[0.0f64; 2]; rows];
-            for i in 0..p.len() {
-                if p.is_fluid(i) && p.x[i] < b.x[0] && p.x[i] >= b.x[0] - b.strip && in_band(p.y[i], b.y, 0.0) {
-                    let s = &mut sum[row(p.y[i])];
-                    s[0] += p.u[i];
-                    s[1] += 1.0;
-                }
-            }
-            // Empty rows take the nearest filled row (lower first on a tie).
-            let filled: Vec<usize> = (0..rows).filter(|&j| sum[j][1] > 0.0).collect();
-            if filled.is_empty() {
+            let n_rows = ((b.y[1] - b.y[0]) / b.dx).round().max(1.0) as usize;
+            let row = |y: f64| (((y - b.y[0]) / b.dx).floor().max(0.0) as usize).min(n_rows - 1);
+            rows.sample(p, n_rows, |i| {
+                (p.is_fluid(i) && p.x[i] < b.x[0] && p.x[i] >= b.x[0] - b.strip && in_band(p.y[i], b.y, 0.0))
+                    .then(|| row(p.y[i]))
+            });
+            let mut vel = std::mem::take(&mut rows.out);
+            if !rows.means(&mut vel) {
+                rows.out = vel;
                 return;
             }
-            let vel: Vec<f64> = (0..rows)
-                .map(|j| {
-                    let k = *filled.iter().min_by_key(|&&k| k.abs_diff(j)).unwrap_or(&j);
-                    sum[k][0] / sum[k][1]
-                })
-                .collect();
             // The buffer's particles move parallel to the axis: u from their
             // row, v = 0. With the row's mean v as well, neighbouring rows of
             // slightly different v drift into each other over the seconds a
@@ -220,6 +200,7 @@ impl OpenBoundaries {
                     [p.u[i], p.v[i]] = [vel[row(p.y[i])], 0.0];
                 }
             }
+            rows.out = vel;
         }
     }
 
@@ -323,6 +304,47 @@ impl OpenBoundaries {
     }
 }
 
+/// The mean u per row of a buffer's sampling strip (`inlet_shape`, the
+/// outlet's extrapolation in `impose`), in buffers kept between steps.
+#[derive(Default)]
+pub struct RowSums {
+    /// [Σ u, count] per row.
+    sum: Vec<[f64; 2]>,
+    /// The outlet's row velocities.
+    out: Vec<f64>,
+}
+
+impl RowSums {
+    /// Σ u and the count per row over the particles `row_of` places in a row, in index order.
+    fn sample(&mut self, p: &Particles, rows: usize, row_of: impl Fn(usize) -> Option<usize>) {
+        self.sum.clear();
+        self.sum.resize(rows, [0.0; 2]);
+        for i in 0..p.len() {
+            if let Some(j) = row_of(i) {
+                let s = &mut self.sum[j];
+                s[0] += p.u[i];
+                s[1] += 1.0;
+            }
+        }
+    }
+
+    /// The mean of each row into `out`, an empty row taking the nearest
+    /// filled one (the lower on a tie); false, and `out` empty, when every row is.
+    fn means(&self, out: &mut Vec<f64>) -> bool {
+        out.clear();
+        let (sum, n) = (&self.sum, self.sum.len());
+        if !sum.iter().any(|s| s[1] > 0.0) {
+            return false;
+        }
+        for j in 0..n {
+            let filled = |k: &usize| *k < n && sum[*k][1] > 0.0;
+            let k = (0..n).flat_map(|d| [j.checked_sub(d), Some(j + d)]).flatten().find(filled).unwrap_or(j);
+            out.push(sum[k][0] / sum[k][1]);
+        }
+        true
+    }
+}
+
 /// Volume rate (m²/s, per metre of depth) and mean pressure (Pa) of the fluid
 /// through the section x = xs, by a tent filter φ(s) = max(0, 1 − |s|/w)/w
 /// along x: Q = Σ_b V_b u_b φ(x_b − xs), P = Σ_b V_b P_b φ / Σ_b V_b φ over
@@ -330,13 +352,21 @@ impl OpenBoundaries {
 /// the tent sums to one over any offset, so a plug gives Q exactly.
 /// Summed in id order.
 pub fn section(p: &Particles, xs: f64, w: f64) -> (f64, f64) {
-    let mut parts: Vec<(u32, f64, usize)> = (0..p.len())
-        .filter(|&i| p.is_liquid(i) && (p.x[i] - xs).abs() < w)
-        .map(|i| (p.id[i], p.mass[i] / p.rho0[i] * (1.0 - (p.x[i] - xs).abs() / w) / w, i))
-        .collect();
+    section_with(p, xs, w, &mut Vec::new())
+}
+
+/// [`section`] with its list of (id, weight, index) in `parts`, kept by the
+/// caller (the per-step section integrals: no allocation per step).
+pub fn section_with(p: &Particles, xs: f64, w: f64, parts: &mut Vec<(u32, f64, usize)>) -> (f64, f64) {
+    parts.clear();
+    parts.extend(
+        (0..p.len())
+            .filter(|&i| p.is_liquid(i) && (p.x[i] - xs).abs() < w)
+            .map(|i| (p.id[i], p.mass[i] / p.rho0[i] * (1.0 - (p.x[i] - xs).abs() / w) / w, i)),
+    );
     parts.sort_unstable_by_key(|&(id, _, _)| id);
     let (mut q, mut pv, mut v) = (0.0, 0.0, 0.0);
-    for &(_, vol, i) in &parts {
+    for &(_, vol, i) in parts.iter() {
         q += vol * p.u[i];
         pv += vol * p.p[i];
         v += vol;
@@ -393,7 +423,7 @@ mod tests {
         assert!((m0 - 20.0).abs() < 1e-12, "{m0}");
         // March the whole lattice at u = 1 in steps of 0.25 dx.
         for step in 0..40 {
-            ob.impose(&mut p, 0.0, &[]);
+            ob.impose(&mut p, 0.0, &[], &mut RowSums::default());
             for i in 0..p.len() {
                 p.u[i] = 1.0;
                 p.x[i] += 0.25;
@@ -430,7 +460,7 @@ mod tests {
                 p.u[i] = if p.y[i] < 1.0 { 0.3 } else { 0.7 };
             }
         }
-        ob.impose(&mut p, 0.0, &[]);
+        ob.impose(&mut p, 0.0, &[], &mut RowSums::default());
         for i in 0..p.len() {
             if p.kind[i] == Kind::Outlet as u32 {
                 let want = if p.y[i] < 1.0 { 0.3 } else { 0.7 };
@@ -455,11 +485,12 @@ mod tests {
                 p.u[i] = if p.y[i] < 1.0 { 0.2 } else { 1.0 };
             }
         }
-        let shape = ob.inlet_shape(&p);
+        let (mut rows, mut shape) = (RowSums::default(), Vec::new());
+        ob.inlet_shape(&p, &mut rows, &mut shape);
         assert_eq!(shape.len(), 2);
         assert!((shape[0] + 0.4).abs() < 1e-15 && (shape[1] - 0.4).abs() < 1e-15, "{shape:?}");
         let t = 1.0; // U(1) = 1 + 0.5 sin(π/2) = 1.5
-        ob.impose(&mut p, t, &shape);
+        ob.impose(&mut p, t, &shape, &mut rows);
         let (mut sum, mut n) = (0.0, 0);
         for i in 0..p.len() {
             if p.kind[i] == Kind::Inlet as u32 {
@@ -481,6 +512,8 @@ mod tests {
         if let Some(b) = ob.inlet.as_mut() {
             b.follow_fluid = false;
         }
-        assert!(ob.inlet_shape(&p).is_empty());
+        let mut shape = vec![1.0];
+        ob.inlet_shape(&p, &mut RowSums::default(), &mut shape);
+        assert!(shape.is_empty());
     }
 }
