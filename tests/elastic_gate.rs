@@ -133,7 +133,9 @@ fn published(name: &str) -> Vec<(f64, f64)> {
 /// the same case (`sphfsi run`, outputs every 5 ms) reached 0.4 s in 6960
 /// steps, within 1.59 mm (3.4 %) of the curve: the two differ only in where
 /// steps are shortened to land on a time, so the case is marginal somewhere
-/// past 0.3 s (not diagnosed).
+/// past 0.3 s (not diagnosed). Since outputs land in equal steps (session 20)
+/// it runs through: session 21, all 14 points of their curve (0.0247 …
+/// 0.3664 s) within 1.57 mm (3.4 % of the peak), 800 s on 2 threads.
 /// `cargo test --release --test elastic_gate -- --ignored --nocapture`.
 #[test]
 #[ignore = "full resolution: about 20 min on 2 cores"]
@@ -161,7 +163,8 @@ fn the_softer_gate_follows_the_published_isph_sph_curve_within_5_percent() {
         worst = worst.max((dx - d).abs());
         checked += 1;
     }
-    assert!(checked >= 15, "{checked} points");
+    // The curve's points 20 ms apart from 0.02 s: 14, the last at 0.3664 s.
+    assert!(checked == 14 && sim.t > 0.36, "{checked} points, to t = {} s", sim.t);
     println!("largest |dx − published| {worst:.5} m = {:.1} % of the peak", 100.0 * worst / PEAK_DX);
     assert!(worst < 0.05 * PEAK_DX, "dx off the published curve by up to {worst} m");
 }
