@@ -105,6 +105,8 @@ pub struct Scratch {
     inlet_shape: Vec<f64>,
     /// The buffers' row sums (`OpenBoundaries::inlet_shape`, `impose`).
     open_rows: crate::boundary::open::RowSums,
+    /// The open boundaries' particle recycling (`OpenBoundaries::update_particles`).
+    recycling: crate::boundary::open::Recycling,
     /// Multi-rate: the accelerations held over the solids' sub-steps.
     held: Vec<[f64; 2]>,
     /// Per-particle factors of the pair terms, hoisted out of the pair loops:
@@ -240,7 +242,7 @@ impl Stepper {
         if !open.is_empty() {
             let _g = tracing::info_span!("open_boundaries").entered();
             open.classify(p);
-            if (sort_step || se == 0) && open.update_particles(p, t) {
+            if (sort_step || se == 0) && open.update_particles(p, t, &mut self.s.recycling) {
                 self.reference.valid = false;
                 self.verlet.invalidate();
             }

@@ -3,11 +3,10 @@
 //!
 //! The seed's case (open boundaries, two multi-rate walls, the section
 //! integrals, the PPE assembled and solved by PCG) and Taylor–Green with each
-//! solver, on 2 threads. Re-sort steps (every `sort_every` = 20) are left
-//! out: there the open boundaries recycle particles, which grows or shrinks
-//! every field. A cholesky-pcg step allocates when it refactors (faer's
-//! scratch); its other steps were counted with valgrind's DHAT (closing
-//! note of issue 7, session 21), not here.
+//! solver, on 2 threads, re-sort steps (every `sort_every` = 20, where the
+//! open boundaries recycle particles) included. A cholesky-pcg step
+//! allocates when it refactors (faer's scratch); its other steps were
+//! counted with valgrind's DHAT (closing note of issue 7, session 21), not here.
 
 mod common;
 
@@ -20,8 +19,8 @@ use std::alloc::System;
 static GLOBAL: &StatsAlloc<System> = &INSTRUMENTED_SYSTEM;
 
 /// Steps `sim` to step `last` on a pool of 2 threads; returns (step,
-/// allocations + reallocations) of each step after `from` that is not a
-/// re-sort step. The first steps grow the kept buffers and are not counted.
+/// allocations + reallocations) of each step after `from`. The first steps
+/// grow the kept buffers and are not counted.
 fn counted(sim: &mut Simulation, from: u64, last: u64) -> Vec<(u64, usize)> {
     let pool = rayon::ThreadPoolBuilder::new().num_threads(2).build().expect("pool");
     let mut out = Vec::new();
@@ -31,7 +30,7 @@ fn counted(sim: &mut Simulation, from: u64, last: u64) -> Vec<(u64, usize)> {
             let region = Region::new(GLOBAL);
             sim.step_once(dt).expect("the step runs");
             let c = region.change();
-            if step > from && step % 20 != 0 {
+            if step > from {
                 out.push((step, c.allocations + c.reallocations));
             }
         }
@@ -58,7 +57,7 @@ fn steps_do_not_allocate() {
     // Steps 0–5 grow the buffers to their high-water mark (step 4 of this
     // case: 7 allocations, a list outgrowing its capacity); 20 and 40 re-sort.
     let counts = counted(&mut sim, 5, 45);
-    assert_none("seed case, cg pcg", &counts, 37);
+    assert_none("seed case, cg pcg", &counts, 39);
     drop(sim);
 
     for solver in ["jacobi", "cg", "wcsph"] {
@@ -68,6 +67,6 @@ fn steps_do_not_allocate() {
         // the pair count first exceeds it (wcsph: step 9), and their doubled
         // capacity holds the count's later swings.
         let counts = counted(&mut sim, 10, 40);
-        assert_none(&format!("Taylor–Green 24², {solver}"), &counts, 27);
+        assert_none(&format!("Taylor–Green 24², {solver}"), &counts, 29);
     }
 }

@@ -226,10 +226,14 @@ impl OpenBoundaries {
     /// left the buffer upstream (flow reversal), and fills each inlet row up to
     /// its upstream end, recycling removed slots and ids first. Returns whether
     /// the particle set changed (every index-keyed structure is then stale).
-    pub fn update_particles(&self, p: &mut Particles, t: f64) -> bool {
+    /// `r` holds the lists of this pass (kept by the caller).
+    pub fn update_particles(&self, p: &mut Particles, t: f64, r: &mut Recycling) -> bool {
         let (inlet_k, outlet_k) = (Kind::Inlet as u32, Kind::Outlet as u32);
-        let mut keep = vec![true; p.len()];
-        let mut free_ids = Vec::new();
+        let Recycling { keep, free_ids, spawn, upstream } = r;
+        keep.clear();
+        keep.resize(p.len(), true);
+        free_ids.clear();
+        spawn.clear();
         for i in 0..p.len() {
             let gone_out = self.outlet.as_ref().is_some_and(|b| p.kind[i] == outlet_k && p.x[i] >= b.x[1]);
             let gone_in = self.inlet.as_ref().is_some_and(|b| p.kind[i] == inlet_k && p.x[i] < b.x[0]);
@@ -238,10 +242,9 @@ impl OpenBoundaries {
                 free_ids.push(p.id[i]);
             }
         }
-        let mut spawn = Vec::new();
         if let Some(b) = &self.inlet {
-            let rows = b.profile.rows();
-            let mut upstream = vec![f64::INFINITY; rows];
+            upstream.clear();
+            upstream.resize(b.profile.rows(), f64::INFINITY);
             for i in 0..p.len() {
                 if keep[i] && p.kind[i] == inlet_k {
                     let j = b.profile.row(p.y[i]);
@@ -263,11 +266,11 @@ impl OpenBoundaries {
             return false;
         }
         free_ids.sort_unstable();
-        p.retain(&keep);
+        p.retain(keep);
         let mut next_id = p.id.iter().copied().max().map_or(0, |m| m + 1);
-        let mut free = free_ids.into_iter();
+        let mut free = free_ids.iter().copied();
         if let Some(b) = &self.inlet {
-            for (x, y, j) in spawn {
+            for &(x, y, j) in spawn.iter() {
                 let i = p.push_zeroed();
                 let tp = b.template;
                 p.id[i] = free.next().unwrap_or_else(|| {
@@ -302,6 +305,17 @@ impl OpenBoundaries {
         parts.sort_unstable_by_key(|&(id, _)| id);
         parts.iter().map(|&(_, m)| m).sum()
     }
+}
+
+/// The lists of `OpenBoundaries::update_particles`, kept between its calls.
+#[derive(Default)]
+pub struct Recycling {
+    keep: Vec<bool>,
+    free_ids: Vec<u32>,
+    /// (x, y, row) of the particles to add.
+    spawn: Vec<(f64, f64, usize)>,
+    /// The upstream-most inlet particle's x per row.
+    upstream: Vec<f64>,
 }
 
 /// The mean u per row of a buffer's sampling strip (`inlet_shape`, the
@@ -429,7 +443,7 @@ mod tests {
                 p.x[i] += 0.25;
             }
             ob.classify(&mut p);
-            ob.update_particles(&mut p, 0.0);
+            ob.update_particles(&mut p, 0.0, &mut Recycling::default());
             // A column leaves the outlet before the next enters the inlet.
             assert!(p.len() <= n && p.len() + 2 >= n, "step {step}: {} of {n}", p.len());
             let m = ob.control_volume_mass(&p);
