@@ -297,18 +297,27 @@ fn restart_refuses_changed_solids_and_buffers() {
 }
 
 /// The cholesky-pcg pressure step keeps a factor of an earlier step's matrix
-/// between steps; the checkpoint carries that matrix, so a run resumed from
-/// a snapshot goes on bit for bit (in-process, the rigid pulsatile channel,
-/// which uses it).
+/// between steps, and amg-pcg the multigrid hierarchy of one; the checkpoint
+/// carries that matrix, so a run resumed from a snapshot goes on bit for bit
+/// (in-process, the rigid pulsatile channel, which uses cholesky-pcg).
 #[test]
-fn cholesky_pcg_resumes_bit_for_bit() {
-    use sphfsi::checkpoint::{RunProgress, restore, snapshot};
+fn kept_preconditioners_resume_bit_for_bit() {
     let src = std::fs::read_to_string(Path::new(env!("CARGO_MANIFEST_DIR")).join("cases/pulsatile_channel_rigid.toml"))
         .unwrap();
     assert!(src.contains("method = \"cholesky-pcg\""), "the shipped case uses cholesky-pcg");
+    resumes_bit_for_bit(&src, "solver.cholesky_pcg.ids");
+    let amg = src.replace("method = \"cholesky-pcg\"", "method = \"amg-pcg\"");
+    resumes_bit_for_bit(&amg, "solver.amg_pcg.ids");
+}
+
+/// 12 steps, a snapshot (which must hold `saved`), 12 more from the snapshot
+/// against 24 straight: bit-identical; and without the solver's saved state
+/// the resumed run ends elsewhere in the last bits.
+fn resumes_bit_for_bit(src: &str, saved: &str) {
+    use sphfsi::checkpoint::{RunProgress, restore, snapshot};
     let make = || {
-        let case = sphfsi::case::parse(&src, "rigid.toml").unwrap();
-        sphfsi::sim::Simulation::new(case, "rigid.toml", &src).unwrap()
+        let case = sphfsi::case::parse(src, "rigid.toml").unwrap();
+        sphfsi::sim::Simulation::new(case, "rigid.toml", src).unwrap()
     };
     let (first, second) = (12, 12);
     let mut straight = make();
@@ -323,29 +332,30 @@ fn cholesky_pcg_resumes_bit_for_bit() {
         head.step_once(dt).unwrap();
     }
     let snap = snapshot(&head, &RunProgress::default());
-    assert!(snap.u32_arrays.iter().any(|a| a.name == "solver.cholesky_pcg.ids"), "the factor's matrix is saved");
+    assert!(snap.u32_arrays.iter().any(|a| a.name == saved), "{saved} is saved");
     drop(head);
     let (mut resumed, _) = restore(&snap, None).unwrap();
     for _ in 0..second {
         let dt = resumed.next_dt();
         resumed.step_once(dt).unwrap();
     }
-    eprintln!("PCG iterations per step: {iterations:?}");
-    assert!(iterations[first..].iter().any(|&i| i > 0), "the steps after the restart use the kept factor");
+    eprintln!("{saved}: PCG iterations per step: {iterations:?}");
+    assert!(iterations[first..].iter().any(|&i| i > 0), "the steps after the restart use the kept preconditioner");
     let (a, b) = (snapshot(&straight, &RunProgress::default()), snapshot(&resumed, &RunProgress::default()));
     assert_bit_identical(&a, &b);
-    // Without the saved matrix the resumed run refactors at once: it ends
-    // elsewhere in the last bits, which is what the saved state prevents.
+    // Without the saved matrix the resumed run builds its preconditioner
+    // anew at once: it ends elsewhere in the last bits, which is what the
+    // saved state prevents.
     let mut bare = snap.clone();
     bare.u32_arrays.retain(|x| !x.name.starts_with("solver."));
     bare.f64_arrays.retain(|x| !x.name.starts_with("solver."));
-    let (mut refactored, _) = restore(&bare, None).unwrap();
+    let (mut rebuilt, _) = restore(&bare, None).unwrap();
     for _ in 0..second {
-        let dt = refactored.next_dt();
-        refactored.step_once(dt).unwrap();
+        let dt = rebuilt.next_dt();
+        rebuilt.step_once(dt).unwrap();
     }
     let p = |s: &sphfsi::sim::Simulation| s.particles.p.iter().map(|v| v.to_bits()).collect::<Vec<_>>();
-    assert_ne!(p(&straight), p(&refactored));
+    assert_ne!(p(&straight), p(&rebuilt));
 }
 
 /// A cholesky-pcg run resumed with `method = "amg-pcg"` (a restart may change

@@ -1,8 +1,8 @@
 //! Smoothed-aggregation algebraic multigrid (Vaněk, Mandel & Brezina,
 //! Computing 56 (1996) 179–196) as the preconditioner of the PCG loop:
-//! `amg-pcg`. Built afresh from each step's S, so it needs no state across
-//! steps (restarts stay exact) and follows particles however far they move,
-//! where `cholesky-pcg`'s kept factor goes stale.
+//! `amg-pcg`. The hierarchy of one step's S preconditions the steps after it
+//! while their unknowns stay the same and PCG needs few more iterations than
+//! it did with it fresh (`kept_amg.rs`, which also checkpoints that S).
 //!
 //! Set-up, per level (S is an M-matrix: S_ii > 0, S_ij ≤ 0):
 //! - strength: j is a strong neighbour of i when −S_ij ≥ θ max_k(−S_ik), θ = 0.25
@@ -347,6 +347,8 @@ pub(super) struct Amg {
     coarsest_nnz: usize,
     xc: Vec<f64>,
     bc: Vec<f64>,
+    /// The per-block partial sums of rᵀz.
+    partial: Vec<f64>,
 }
 
 fn inverse_diagonal(a: &Csr) -> Vec<f64> {
@@ -354,12 +356,18 @@ fn inverse_diagonal(a: &Csr) -> Vec<f64> {
 }
 
 impl Amg {
+    #[cfg(test)]
     pub(super) fn new(sys: &System) -> Self {
+        Self::from_csr(sys.n(), &sys.row_ptr, &sys.col_idx, &sys.val)
+    }
+
+    /// The hierarchy of the n × n matrix S in CSR form (columns sorted, diagonal stored).
+    pub(super) fn from_csr(n: usize, row_ptr: &[u32], col_idx: &[u32], val: &[f64]) -> Self {
         let mut a = Csr {
-            ncols: sys.n(),
-            ptr: sys.row_ptr.iter().map(|&k| k as usize).collect(),
-            idx: sys.col_idx.clone(),
-            val: sys.val.clone(),
+            ncols: n,
+            ptr: row_ptr.iter().map(|&k| k as usize).collect(),
+            idx: col_idx.to_vec(),
+            val: val.to_vec(),
         };
         let mut levels = Vec::new();
         while a.nrows() > COARSEST {
@@ -383,6 +391,7 @@ impl Amg {
             coarsest_nnz: a.idx.len(),
             xc: vec![0.0; nc],
             bc: vec![0.0; nc],
+            partial: Vec::new(),
         }
     }
 
@@ -465,11 +474,11 @@ impl Preconditioner for Amg {
             self.cycle(0);
             z.copy_from_slice(&self.levels[0].x);
         }
-        let partial: Vec<f64> = z
-            .par_chunks(BLOCK)
-            .zip(r.par_chunks(BLOCK))
-            .map(|(z, r)| z.iter().zip(r).map(|(zi, ri)| zi * ri).sum::<f64>())
-            .collect();
+        let partial = &mut self.partial;
+        partial.resize(z.len().div_ceil(BLOCK), 0.0);
+        partial.par_iter_mut().zip(z.par_chunks(BLOCK).zip(r.par_chunks(BLOCK))).for_each(|(pc, (z, r))| {
+            *pc = z.iter().zip(r).map(|(zi, ri)| zi * ri).sum::<f64>();
+        });
         partial.iter().sum()
     }
 }

@@ -42,6 +42,7 @@
 mod amg;
 mod assembly;
 mod cholesky;
+mod kept_amg;
 mod reused;
 
 use crate::{PressureProblem, PressureSolver, SolveError, SolveStats, SolverState};
@@ -54,6 +55,7 @@ use faer::matrix_free::InitialGuessStatus;
 use faer::matrix_free::conjugate_gradient::{CgError, CgParams, conjugate_gradient, conjugate_gradient_scratch};
 use faer::sparse::{SparseRowMat, SparseRowMatRef, SymbolicSparseRowMat, SymbolicSparseRowMatRef};
 use faer::{Col, Mat, Par};
+use kept_amg::KeptAmg;
 use rayon::prelude::*;
 use reused::ReusedFactor;
 use std::time::{Duration, Instant};
@@ -138,6 +140,8 @@ pub struct CgReport {
     pub factorisations: u64,
     /// `AmgPcg`: levels of the last hierarchy (the coarsest, solved densely, included).
     pub amg_levels: usize,
+    /// `AmgPcg`: hierarchies built so far (`kept_amg.rs`).
+    pub amg_builds: u64,
 }
 
 /// The CG pressure step.
@@ -154,6 +158,8 @@ pub struct ConjugateGradient {
     x: Vec<f64>,
     /// `CgMethod::Pcg`'s preconditioner (its partial sums kept between solves).
     jacobi: JacobiPreconditioner,
+    /// `CgMethod::AmgPcg`'s hierarchy, kept between solves.
+    amg: KeptAmg,
 }
 
 /// Scratch vectors of the PCG loop, kept between solves.
@@ -188,6 +194,7 @@ impl ConjugateGradient {
             asm: Assembly::default(),
             x: Vec::new(),
             jacobi: JacobiPreconditioner::default(),
+            amg: KeptAmg::default(),
         }
     }
 
@@ -530,13 +537,10 @@ impl ConjugateGradient {
                 CgMethod::Cholesky => cholesky(sys, x, &mut self.work, &mut self.symbolic)?,
                 CgMethod::CholeskyPcg => self.reused.solve(sys, x, &s, &mut self.work, &mut self.history)?,
                 CgMethod::AmgPcg => {
-                    let mut pc = {
-                        let _g = tracing::info_span!("ppe_amg_setup").entered();
-                        amg::Amg::new(sys)
-                    };
-                    self.report.amg_levels = pc.sizes().len();
-                    let _g = tracing::info_span!("ppe_pcg").entered();
-                    pcg(sys, &mut pc, x, s.tolerance, s.max_iterations, &mut self.work, &mut self.history, on_iterate)?
+                    let out = self.amg.solve(sys, x, &s, &mut self.work, &mut self.history, on_iterate)?;
+                    self.report.amg_levels = self.amg.levels;
+                    self.report.amg_builds = self.amg.builds;
+                    out
                 }
             }
         };
@@ -576,12 +580,16 @@ impl PressureSolver for ConjugateGradient {
         self.solve_inner(problem, p, |_| {})
     }
 
+    /// The kept factor's and the kept hierarchy's state (each empty until used).
     fn state(&self) -> SolverState {
-        self.reused.state()
+        let mut st = self.reused.state();
+        self.amg.state(&mut st);
+        st
     }
 
     fn restore_state(&mut self, state: &SolverState) -> Result<(), SolveError> {
-        self.reused.restore(state)
+        self.reused.restore(state)?;
+        self.amg.restore(state)
     }
 }
 
@@ -1346,6 +1354,38 @@ mod tests {
             v
         };
         assert!(rel_diff(&back, &exact) <= 10.0 * tol, "{:e}", rel_diff(&back, &exact));
+    }
+
+    #[test]
+    fn amg_pcg_keeps_its_hierarchy_and_restores_it_bit_for_bit() {
+        let a = lattice(30, 30, false, 0.4, 5);
+        let b = drifted(&a, 2e-3);
+        let set = CgSettings { warm_start: true, ..settings(CgMethod::AmgPcg, 1e-10) };
+        let mut straight = ConjugateGradient::new(set);
+        let mut p = vec![0.0; a.rhs.len()];
+        let st0 = straight.solve(&a.problem(), &mut p).unwrap();
+        let state = straight.state();
+        assert_eq!((state.u32_arrays.len(), state.f64_arrays.len()), (4, 1));
+        let p_mid = p.clone();
+        let st1 = straight.solve(&b.problem(), &mut p).unwrap();
+        // The drifted system is preconditioned by a's hierarchy: one build.
+        assert_eq!(straight.last_report().amg_builds, 1);
+        eprintln!("amg-pcg kept: {st0:?} then {st1:?}");
+        assert!(st1.converged && st1.iterations <= st0.iterations + (st0.iterations / 4).max(2), "{st1:?}");
+        let (exact, _) = solve_with(&b, settings(CgMethod::Cholesky, 1e-10));
+        assert!(rel_diff(&p, &exact) <= 1e-8, "{:e}", rel_diff(&p, &exact));
+        let mut resumed = ConjugateGradient::new(set);
+        resumed.restore_state(&state).unwrap();
+        let mut q = p_mid;
+        let st2 = resumed.solve(&b.problem(), &mut q).unwrap();
+        assert!(st1 == st2 && p.iter().zip(&q).all(|(x, y)| x.to_bits() == y.to_bits()));
+        // Damaged state: an error, no panic.
+        let mut bad = state.clone();
+        bad.u32_arrays[2].1[3] = 1_000_000;
+        assert!(matches!(ConjugateGradient::new(set).restore_state(&bad), Err(SolveError::Malformed(_))));
+        let mut short = state;
+        short.f64_arrays[0].1.pop();
+        assert!(matches!(ConjugateGradient::new(set).restore_state(&short), Err(SolveError::Malformed(_))));
     }
 
     #[test]
