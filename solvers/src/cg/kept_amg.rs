@@ -21,7 +21,7 @@
 //! sequential), so a resumed run continues exactly.
 
 use super::amg::Amg;
-use super::{CgSettings, Outcome, System, Work, pcg};
+use super::{CgSettings, Outcome, System, Work, check_csr, pcg};
 use crate::{SolveError, SolverState};
 
 const KEYS: &str = "amg_pcg.ids";
@@ -116,21 +116,13 @@ impl KeptAmg {
             return Ok(());
         };
         let n = keys.len();
-        let bad = |what: &str| Err(SolveError::Malformed(format!("checkpointed AMG-PCG hierarchy: {what}")));
-        if ptr.len() != n + 1 || ptr[0] != 0 || ptr.windows(2).any(|w| w[0] > w[1]) {
-            return bad("row_ptr is not a row index of its rows");
-        }
-        let nnz = ptr[n] as usize;
-        if idx.len() != nnz || val.len() != nnz {
-            return bad("col_idx or val does not have row_ptr's length");
-        }
-        for i in 0..n {
-            let cols = &idx[ptr[i] as usize..ptr[i + 1] as usize];
-            if cols.windows(2).any(|w| w[0] >= w[1]) || cols.last().is_some_and(|&c| c as usize >= n) {
-                return bad("a row's columns are not increasing and in range");
-            }
-        }
-        let [fresh, last] = its else { return bad("iterations is not [fresh, last]") };
+        check_csr(n, ptr, idx, val.len())
+            .map_err(|e| SolveError::Malformed(format!("checkpointed AMG-PCG hierarchy: {e}")))?;
+        let [fresh, last] = its else {
+            return Err(SolveError::Malformed(
+                "checkpointed AMG-PCG hierarchy: iterations is not [fresh, last]".into(),
+            ));
+        };
         (self.keys, self.row_ptr, self.col_idx, self.val) = (keys.to_vec(), ptr.to_vec(), idx.to_vec(), val.to_vec());
         (self.fresh, self.last) = ((*fresh != u32::MAX).then_some(*fresh), *last);
         self.build();

@@ -262,6 +262,26 @@ impl System {
     }
 }
 
+/// Whether (`row_ptr`, `col_idx`, `nval` values) is an n × n CSR matrix with
+/// increasing, in-range columns in each row (a checkpointed matrix, before
+/// it is factored or coarsened); the error says what is wrong.
+fn check_csr(n: usize, ptr: &[u32], idx: &[u32], nval: usize) -> Result<(), &'static str> {
+    if ptr.len() != n + 1 || ptr[0] != 0 || ptr.windows(2).any(|w| w[0] > w[1]) {
+        return Err("row_ptr is not a row index of its rows");
+    }
+    let nnz = ptr[n] as usize;
+    if idx.len() != nnz || nval != nnz {
+        return Err("col_idx or val does not have row_ptr's length");
+    }
+    for i in 0..n {
+        let cols = &idx[ptr[i] as usize..ptr[i + 1] as usize];
+        if cols.windows(2).any(|w| w[0] >= w[1]) || cols.last().is_some_and(|&c| c as usize >= n) {
+            return Err("a row's columns are not increasing and in range");
+        }
+    }
+    Ok(())
+}
+
 /// y = S x, S the m-scaled operator of seed eq. 23 (row gathers); returns xᵀ y
 /// (fixed-block reduction through `partial`).
 fn spmv_dot(sys: &System, x: &[f64], y: &mut [f64], partial: &mut Vec<f64>) -> f64 {
@@ -1356,6 +1376,17 @@ mod tests {
         assert!(rel_diff(&back, &exact) <= 10.0 * tol, "{:e}", rel_diff(&back, &exact));
     }
 
+    /// A damaged solver state (a column index out of range, a value missing):
+    /// an error, no panic.
+    fn refuses_damaged(set: CgSettings, state: SolverState) {
+        let mut bad = state.clone();
+        bad.u32_arrays[2].1[3] = 1_000_000;
+        assert!(matches!(ConjugateGradient::new(set).restore_state(&bad), Err(SolveError::Malformed(_))));
+        let mut short = state;
+        short.f64_arrays[0].1.pop();
+        assert!(matches!(ConjugateGradient::new(set).restore_state(&short), Err(SolveError::Malformed(_))));
+    }
+
     #[test]
     fn amg_pcg_keeps_its_hierarchy_and_restores_it_bit_for_bit() {
         let a = lattice(30, 30, false, 0.4, 5);
@@ -1379,13 +1410,7 @@ mod tests {
         let mut q = p_mid;
         let st2 = resumed.solve(&b.problem(), &mut q).unwrap();
         assert!(st1 == st2 && p.iter().zip(&q).all(|(x, y)| x.to_bits() == y.to_bits()));
-        // Damaged state: an error, no panic.
-        let mut bad = state.clone();
-        bad.u32_arrays[2].1[3] = 1_000_000;
-        assert!(matches!(ConjugateGradient::new(set).restore_state(&bad), Err(SolveError::Malformed(_))));
-        let mut short = state;
-        short.f64_arrays[0].1.pop();
-        assert!(matches!(ConjugateGradient::new(set).restore_state(&short), Err(SolveError::Malformed(_))));
+        refuses_damaged(set, state);
     }
 
     #[test]
@@ -1408,12 +1433,6 @@ mod tests {
         assert!(p.iter().zip(&q).all(|(x, y)| x.to_bits() == y.to_bits()));
         // A fresh solver without the state refactors: another result, in the last bits.
         assert_eq!(ConjugateGradient::new(set).state(), SolverState::default());
-        // Damaged state: an error, no panic.
-        let mut bad = state.clone();
-        bad.u32_arrays[2].1[3] = 1_000_000;
-        assert!(matches!(ConjugateGradient::new(set).restore_state(&bad), Err(SolveError::Malformed(_))));
-        let mut short = state;
-        short.f64_arrays[0].1.pop();
-        assert!(matches!(ConjugateGradient::new(set).restore_state(&short), Err(SolveError::Malformed(_))));
+        refuses_damaged(set, state);
     }
 }

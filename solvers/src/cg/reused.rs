@@ -36,7 +36,7 @@
 //! and deterministic), so a resumed run continues exactly.
 
 use super::cholesky::{SymbolicCache, cholesky, factorize, solve_in_place};
-use super::{CgSettings, Outcome, Preconditioner, System, Work, dot, non_finite, pcg, residual};
+use super::{CgSettings, Outcome, Preconditioner, System, Work, check_csr, dot, non_finite, pcg, residual};
 use crate::{SolveError, SolverState};
 use faer::MatMut;
 use faer::dyn_stack::{MemBuffer, StackReq};
@@ -180,20 +180,8 @@ impl ReusedFactor {
             return Ok(());
         };
         let n = keys.len();
-        let bad = |what: &str| Err(SolveError::Malformed(format!("checkpointed Cholesky-PCG factor: {what}")));
-        if ptr.len() != n + 1 || ptr[0] != 0 || ptr.windows(2).any(|w| w[0] > w[1]) {
-            return bad("row_ptr is not a row index of its rows");
-        }
-        let nnz = ptr[n] as usize;
-        if idx.len() != nnz || val.len() != nnz {
-            return bad("col_idx or val does not have row_ptr's length");
-        }
-        for i in 0..n {
-            let cols = &idx[ptr[i] as usize..ptr[i + 1] as usize];
-            if cols.windows(2).any(|w| w[0] >= w[1]) || cols.last().is_some_and(|&c| c as usize >= n) {
-                return bad("a row's columns are not increasing and in range");
-            }
-        }
+        check_csr(n, ptr, idx, val.len())
+            .map_err(|e| SolveError::Malformed(format!("checkpointed Cholesky-PCG factor: {e}")))?;
         let mat =
             SparseRowMat::new(SymbolicSparseRowMat::new_checked(n, n, ptr.to_vec(), None, idx.to_vec()), val.to_vec());
         self.refresh(keys.to_vec(), mat)
