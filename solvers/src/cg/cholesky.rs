@@ -1,16 +1,23 @@
 //! faer's sparse Cholesky (LLᵀ, AMD ordering, sequential) for the symmetrised
 //! PPE (seed eq. 23, m-scaled): the direct method, and the factorisation and
-//! triangular solves that [`super::reused`] keeps as a preconditioner.
+//! triangular solves that [`super::reused`] keeps as a preconditioner (its
+//! factor ordered by one dissection, its solves on two threads).
 
+use super::dissection::dissect;
+use super::split_solve::{Real, SplitScratch, SplitSolve};
 use super::{Outcome, System, Work, non_finite, residual};
 use crate::SolveError;
 use faer::dyn_stack::{MemBuffer, MemStack};
-use faer::sparse::linalg::cholesky::{LltRef, SymbolicCholesky, factorize_symbolic_cholesky};
+use faer::perm::PermRef;
+use faer::sparse::linalg::SupernodalThreshold;
+use faer::sparse::linalg::cholesky::{
+    CholeskySymbolicParams, LltRef, SymbolicCholesky, SymmetricOrdering, factorize_symbolic_cholesky,
+};
 use faer::sparse::{SparseColMat, SparseColMatRef, SymbolicSparseColMat};
 use faer::{Conj, Mat, MatMut, Par, Side};
 
-/// The symbolic Cholesky factorisation (AMD ordering, elimination tree,
-/// pattern of L) of the last matrix factored, with that matrix's pattern. It
+/// The symbolic Cholesky factorisation (ordering, elimination tree, pattern
+/// of L) of the last matrix factored, with that matrix's pattern. It
 /// is a function of the pattern alone, so reusing it while the pattern is
 /// unchanged gives bit-for-bit the factor a fresh analysis would: restarts
 /// stay exact. (The seed's channel: analysis 7 ms, numeric factorisation
@@ -20,6 +27,12 @@ pub(super) struct SymbolicCache {
     col_ptr: Vec<u32>,
     row_idx: Vec<u32>,
     symbolic: Option<SymbolicCholesky<u32>>,
+    /// Order by one dissection (`dissection.rs`) instead of AMD, so that the
+    /// solves run on two threads (`split_solve.rs`); the kept factor of
+    /// `reused.rs` sets it.
+    pub(super) dissect: bool,
+    /// The two-thread schedule of the solves, when the dissection split S.
+    split: Option<SplitSolve>,
     /// Analyses done and reused (`CgReport`).
     pub(super) analysed: u64,
     pub(super) reused: u64,
@@ -34,8 +47,27 @@ impl SymbolicCache {
         } else {
             let _g = tracing::info_span!("ppe_analysis").entered();
             self.symbolic = None;
-            let symbolic = factorize_symbolic_cholesky(sa, Side::Lower, Default::default(), Default::default())
-                .map_err(|e| format!("{e:?}"))?;
+            self.split = None;
+            let n = sa.nrows();
+            let dissection = if self.dissect { dissect(n, sa.col_ptr(), sa.row_idx()) } else { None };
+            let symbolic = match &dissection {
+                Some(d) => {
+                    let mut inv = vec![0u32; n];
+                    for (k, &i) in d.perm.iter().enumerate() {
+                        inv[i as usize] = k as u32;
+                    }
+                    let perm = PermRef::new_checked(&d.perm, &inv, n);
+                    // Supernodal always: the two-thread solves read its blocks.
+                    let params = CholeskySymbolicParams {
+                        supernodal_flop_ratio_threshold: SupernodalThreshold::FORCE_SUPERNODAL,
+                        ..Default::default()
+                    };
+                    factorize_symbolic_cholesky(sa, Side::Lower, SymmetricOrdering::Custom(perm), params)
+                }
+                None => factorize_symbolic_cholesky(sa, Side::Lower, Default::default(), Default::default()),
+            }
+            .map_err(|e| format!("{e:?}"))?;
+            self.split = dissection.and_then(|d| SplitSolve::new(&symbolic, &d.part));
             self.col_ptr.clear();
             self.col_ptr.extend_from_slice(sa.col_ptr());
             self.row_idx.clear();
@@ -44,6 +76,16 @@ impl SymbolicCache {
             self.analysed += 1;
         }
         Ok(self.symbolic.as_ref().expect("set above"))
+    }
+}
+
+#[cfg(test)]
+impl SymbolicCache {
+    pub(super) fn split_for_tests(&self) -> Option<&SplitSolve> {
+        self.split.as_ref()
+    }
+    pub(super) fn symbolic_for_tests(&self) -> &SymbolicCholesky<u32> {
+        self.symbolic.as_ref().expect("factorize ran first")
     }
 }
 
@@ -81,14 +123,21 @@ pub(super) fn factorize(
 }
 
 /// rhs ← (LLᵀ)⁻¹ rhs with the factor `l_values` of the pattern in `cache`
-/// (the last one [`factorize`] used), sequential; `T` is f64, or f32 for the
-/// rounded copy [`super::reused`] preconditions with.
-pub(super) fn solve_in_place<T: faer::traits::ComplexField>(
+/// (the last one [`factorize`] used); `T` is f64, or f32 for the rounded copy
+/// [`super::reused`] preconditions with. On two threads when the cache's
+/// dissection split S (`split_solve.rs`), else faer's sequential solve.
+pub(super) fn solve_in_place<T: faer::traits::ComplexField + Real>(
     cache: &SymbolicCache,
     l_values: &[T],
     rhs: MatMut<'_, T>,
     mem: &mut MemBuffer,
+    scratch: &mut SplitScratch<T>,
 ) {
+    if let (Some(split), 1) = (&cache.split, rhs.ncols()) {
+        let rhs = rhs.col_mut(0).try_as_col_major_mut().expect("a contiguous column").as_slice_mut();
+        split.solve(l_values, rhs, scratch);
+        return;
+    }
     let symbolic = cache.symbolic.as_ref().expect("factorize ran first");
     let llt = LltRef::new(symbolic, l_values);
     let par = Par::Seq;
@@ -107,7 +156,8 @@ fn llt_solve(
 ) -> Result<(), SolveError> {
     let mut l_values = Vec::new();
     factorize(a, cache, &mut l_values)?;
-    solve_in_place(cache, &l_values, rhs.as_mut(), &mut MemBuffer::new(faer::dyn_stack::StackReq::EMPTY));
+    let mem = &mut MemBuffer::new(faer::dyn_stack::StackReq::EMPTY);
+    solve_in_place(cache, &l_values, rhs.as_mut(), mem, &mut SplitScratch::default());
     Ok(())
 }
 

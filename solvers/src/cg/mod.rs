@@ -42,8 +42,10 @@
 mod amg;
 mod assembly;
 mod cholesky;
+mod dissection;
 mod kept_amg;
 mod reused;
+mod split_solve;
 
 use crate::{PressureProblem, PressureSolver, SolveError, SolveStats, SolverState};
 use assembly::Assembly;
@@ -1301,7 +1303,9 @@ mod tests {
         let st = capped.solve(&far.problem(), &mut q).unwrap();
         let (exact, _) = solve_with(&far, settings(CgMethod::Cholesky, tol));
         assert_eq!((st.iterations, capped.last_report().factorisations), (2, 2));
-        assert!(q.iter().zip(&exact).all(|(x, y)| x.to_bits() == y.to_bits()));
+        // Solved directly by the new factor (its own ordering: round-off from Cholesky's).
+        let d = rel_diff(&q, &exact);
+        assert!(d <= 1e-12, "refactored solve {d:e} from Cholesky");
         // Too few unknowns shared (fewer than half: other ids for 60 % of the
         // rows, as if those particles were new): refactored at once.
         let n = a.rhs.len();

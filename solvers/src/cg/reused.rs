@@ -18,8 +18,9 @@
 //!
 //! with Q the selection of the shared unknowns: a principal block of S_old⁻¹
 //! beside a diagonal, so symmetric positive definite, as PCG needs. The
-//! factor is refreshed — S factored now and solved directly, exactly as
-//! [`CgMethod::Cholesky`](super::CgMethod::Cholesky) does — when there is none
+//! factor is refreshed — S factored now and solved directly, as
+//! [`CgMethod::Cholesky`](super::CgMethod::Cholesky) does but in its own
+//! ordering (below) — when there is none
 //! yet, when fewer than half of the new unknowns are shared, and when PCG has
 //! not reached the tolerance after `refactor_iterations` iterations. Singular
 //! systems (no Dirichlet row) are always solved directly.
@@ -30,12 +31,19 @@
 //! in f64, and the tolerance is met as before. Seed channel, 60 steps on 2
 //! threads: 6.2 iterations per step either way, ppe_pcg 6.7–8.4 → 5.8–6.9 ms.
 //!
+//! The factor is ordered by one dissection (`dissection.rs`), so that its
+//! triangular solves run on two threads (`split_solve.rs`): seed channel,
+//! `bench`, 150 steps from rest, the solves (`ppe_trisolve`) took 4.46 ms per
+//! step on 2 threads with faer's sequential solve of the AMD-ordered factor,
+//! and 2.48–2.73 ms split (4.28–4.61 ms split on 1 thread).
+//!
 //! Restarts: the S that was factored and its unknowns are the solver's state
 //! ([`crate::SolverState`]), carried by checkpoints. The factor rebuilt from
 //! them is bit for bit the uninterrupted run's (the factorisation is sequential
 //! and deterministic), so a resumed run continues exactly.
 
 use super::cholesky::{SymbolicCache, cholesky, factorize, solve_in_place};
+use super::split_solve::SplitScratch;
 use super::{CgSettings, Outcome, Preconditioner, System, Work, check_csr, dot, non_finite, pcg, residual};
 use crate::{SolveError, SolverState};
 use faer::MatMut;
@@ -105,6 +113,8 @@ impl ReusedFactor {
         self.mat = None;
         self.map.clear();
         self.map_keys.clear();
+        // Ordered by one dissection: the preconditioner's solves run on two threads.
+        self.cache.dissect = true;
         factorize(mat.as_ref().transpose(), &mut self.cache, &mut self.l_values)?;
         self.l32.clear();
         self.l32.extend(self.l_values.iter().map(|&v| v as f32));
@@ -146,8 +156,10 @@ impl ReusedFactor {
         }
         self.refresh(sys.keys.clone(), sys.to_faer())?;
         x.copy_from_slice(&sys.b);
-        let mem = self.buffers.mem.get_or_insert_with(|| MemBuffer::new(StackReq::EMPTY));
-        solve_in_place(&self.cache, &self.l_values, MatMut::from_column_major_slice_mut(x, sys.n(), 1), mem);
+        let b = &mut self.buffers;
+        let mem = b.mem.get_or_insert_with(|| MemBuffer::new(StackReq::EMPTY));
+        let x_col = MatMut::from_column_major_slice_mut(x, sys.n(), 1);
+        solve_in_place(&self.cache, &self.l_values, x_col, mem, &mut b.split64);
         w.resize(sys.n());
         let rel = residual(sys, x, &mut w.q, &mut w.r, &mut w.partial).sqrt() / sys.b_norm;
         if !rel.is_finite() {
@@ -201,6 +213,8 @@ struct Buffers {
     column: Vec<f64>,
     column32: Vec<f32>,
     mem: Option<MemBuffer>,
+    split64: SplitScratch<f64>,
+    split32: SplitScratch<f32>,
     partial: Vec<f64>,
 }
 
@@ -226,7 +240,9 @@ impl Preconditioner for FactorPreconditioner<'_> {
         b.column32.clear();
         b.column32.extend(b.column.iter().map(|&v| v as f32));
         let mem = b.mem.get_or_insert_with(|| MemBuffer::new(StackReq::EMPTY));
-        solve_in_place(&self.f.cache, &self.f.l32, MatMut::from_column_major_slice_mut(&mut b.column32, k, 1), mem);
+        let col = MatMut::from_column_major_slice_mut(&mut b.column32, k, 1);
+        let _g = tracing::info_span!("ppe_trisolve").entered();
+        solve_in_place(&self.f.cache, &self.f.l32, col, mem, &mut b.split32);
         for (c, &c32) in b.column.iter_mut().zip(&b.column32) {
             *c = f64::from(c32);
         }
