@@ -1,7 +1,7 @@
-//! faer's sparse Cholesky (LLᵀ, AMD ordering, sequential) for the symmetrised
-//! PPE (seed eq. 23, m-scaled): the direct method, and the factorisation and
-//! triangular solves that [`super::reused`] keeps as a preconditioner (its
-//! factor ordered by one dissection, its solves on two threads).
+//! faer's sparse Cholesky (LLᵀ, sequential) for the symmetrised PPE (seed
+//! eq. 23, m-scaled): the direct method (AMD ordering), and the
+//! factorisation and triangular solves that [`super::reused`] keeps as a
+//! preconditioner (ordered by one dissection, its solves on two threads).
 
 use super::dissection::dissect;
 use super::split_solve::{Real, SplitScratch, SplitSolve};
@@ -17,11 +17,12 @@ use faer::sparse::{SparseColMat, SparseColMatRef, SymbolicSparseColMat};
 use faer::{Conj, Mat, MatMut, Par, Side};
 
 /// The symbolic Cholesky factorisation (ordering, elimination tree, pattern
-/// of L) of the last matrix factored, with that matrix's pattern. It
-/// is a function of the pattern alone, so reusing it while the pattern is
-/// unchanged gives bit-for-bit the factor a fresh analysis would: restarts
-/// stay exact. (The seed's channel: analysis 7 ms, numeric factorisation
-/// 10 ms, solve 1.2 ms for 6.5e3 unknowns.)
+/// of L) of the last matrix factored, with that matrix's pattern. It is a
+/// function of the pattern and of the ordering the cache is set to
+/// ([`SymbolicCache::set_dissect`]; changing it drops the analysis), so
+/// reusing it while the pattern is unchanged gives bit-for-bit the factor a
+/// fresh analysis would: restarts stay exact. (The seed's channel: analysis
+/// 7 ms, numeric factorisation 10 ms, solve 1.2 ms for 6.5e3 unknowns.)
 #[derive(Default)]
 pub(super) struct SymbolicCache {
     col_ptr: Vec<u32>,
@@ -29,8 +30,8 @@ pub(super) struct SymbolicCache {
     symbolic: Option<SymbolicCholesky<u32>>,
     /// Order by one dissection (`dissection.rs`) instead of AMD, so that the
     /// solves run on two threads (`split_solve.rs`); the kept factor of
-    /// `reused.rs` sets it.
-    pub(super) dissect: bool,
+    /// `reused.rs` sets it before every use.
+    dissect: bool,
     /// The two-thread schedule of the solves, when the dissection split S.
     split: Option<SplitSolve>,
     /// Analyses done and reused (`CgReport`).
@@ -39,6 +40,16 @@ pub(super) struct SymbolicCache {
 }
 
 impl SymbolicCache {
+    /// Orders by one dissection (`true`) or by AMD; a change drops the
+    /// analysis, so what is reused was always made with the current ordering.
+    pub(super) fn set_dissect(&mut self, on: bool) {
+        if self.dissect != on {
+            self.dissect = on;
+            self.symbolic = None;
+            self.split = None;
+        }
+    }
+
     pub(super) fn get(&mut self, a: SparseColMatRef<'_, u32, f64>) -> Result<&SymbolicCholesky<u32>, String> {
         let sa = a.symbolic();
         let same = self.symbolic.is_some() && self.col_ptr == sa.col_ptr() && self.row_idx == sa.row_idx();
@@ -93,7 +104,7 @@ fn chol_error(e: String) -> SolveError {
     SolveError::Malformed(format!("sparse Cholesky failed ({e}): S is not positive definite"))
 }
 
-/// The numeric LLᵀ of S (faer's sparse Cholesky, AMD ordering, no
+/// The numeric LLᵀ of S (faer's sparse Cholesky, in the cache's ordering, no
 /// regularisation) into `l_values`, sequential (`Par::Seq`): faer's parallel
 /// supernodal factorisation gave results that differ in the last bits between
 /// 1 and 2 threads. The symbolic part comes from (and stays in) `cache`.
@@ -133,10 +144,12 @@ pub(super) fn solve_in_place<T: faer::traits::ComplexField + Real>(
     mem: &mut MemBuffer,
     scratch: &mut SplitScratch<T>,
 ) {
-    if let (Some(split), 1) = (&cache.split, rhs.ncols()) {
-        let rhs = rhs.col_mut(0).try_as_col_major_mut().expect("a contiguous column").as_slice_mut();
-        split.solve(l_values, rhs, scratch);
-        return;
+    let mut rhs = rhs;
+    if let Some(split) = cache.split.as_ref().filter(|s| rhs.ncols() == 1 && rhs.nrows() == s.n()) {
+        if let Some(col) = rhs.as_mut().col_mut(0).try_as_col_major_mut() {
+            split.solve(l_values, col.as_slice_mut(), scratch);
+            return;
+        }
     }
     let symbolic = cache.symbolic.as_ref().expect("factorize ran first");
     let llt = LltRef::new(symbolic, l_values);

@@ -35,8 +35,11 @@ pub(super) struct Dissection {
 }
 
 /// The dissection of the symmetric pattern (`ptr`, `idx`: CSR or CSC, both
-/// triangles) of n unknowns, or None when its halves would be small (fewer
-/// than n/8 unknowns each: a small or compact system gains nothing).
+/// triangles) of n unknowns, or None when n < 64, when either half would hold
+/// fewer than n/8 unknowns (a small or compact system gains nothing) or when
+/// AMD fails. The search starts from unknown 0: if that lies in a small
+/// component (a lone droplet) the halves are unbalanced and nothing is split,
+/// which costs speed, not correctness.
 pub(super) fn dissect(n: usize, ptr: &[u32], idx: &[u32]) -> Option<Dissection> {
     if n < 64 {
         return None;

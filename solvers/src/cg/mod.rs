@@ -1439,4 +1439,42 @@ mod tests {
         assert_eq!(ConjugateGradient::new(set).state(), SolverState::default());
         refuses_damaged(set, state);
     }
+
+    /// The solver resumed from `state` solves `next` from `p0` to the bits of
+    /// the uninterrupted solver `straight`.
+    fn resumes_exactly(straight: &mut ConjugateGradient, state: &SolverState, next: &Synthetic, p0: &[f64]) {
+        let mut p = p0.to_vec();
+        straight.solve(&next.problem(), &mut p).unwrap();
+        let mut resumed = ConjugateGradient::new(straight.settings);
+        resumed.restore_state(state).unwrap();
+        let mut q = p0.to_vec();
+        resumed.solve(&next.problem(), &mut q).unwrap();
+        let differ = p.iter().zip(&q).filter(|(x, y)| x.to_bits() != y.to_bits()).count();
+        assert_eq!(differ, 0, "{differ} of {} pressures differ after the restart", p.len());
+    }
+
+    #[test]
+    fn cholesky_pcg_resumes_exactly_after_singular_steps() {
+        // Found in review: the kept factor's ordering must not depend on what
+        // the solver met before (a singular step solved directly leaves no
+        // state to resume from; a singular system's pinned pattern can equal
+        // the next one's).
+        let set = CgSettings { warm_start: true, ..settings(CgMethod::CholeskyPcg, 1e-10) };
+        let (a, s) = (lattice(40, 12, false, 0.3, 5), lattice(60, 12, true, 0.3, 7));
+        let mut straight = ConjugateGradient::new(set);
+        straight.solve(&a.problem(), &mut vec![0.0; a.rhs.len()]).unwrap();
+        let mut p = vec![0.0; s.rhs.len()];
+        straight.solve(&s.problem(), &mut p).unwrap();
+        let state = straight.state();
+        resumes_exactly(&mut straight, &state, &drifted(&s, 2e-3), &p);
+        // A periodic (singular) system, then the same with unknown 0 Dirichlet.
+        let mut t = s.clone();
+        t.dirichlet[0] = true;
+        let mut straight = ConjugateGradient::new(set);
+        let mut p = vec![0.0; s.rhs.len()];
+        straight.solve(&s.problem(), &mut p).unwrap();
+        straight.solve(&t.problem(), &mut p).unwrap();
+        let state = straight.state();
+        resumes_exactly(&mut straight, &state, &drifted(&t, 2e-3), &p);
+    }
 }

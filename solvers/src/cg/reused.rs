@@ -39,8 +39,10 @@
 //!
 //! Restarts: the S that was factored and its unknowns are the solver's state
 //! ([`crate::SolverState`]), carried by checkpoints. The factor rebuilt from
-//! them is bit for bit the uninterrupted run's (the factorisation is sequential
-//! and deterministic), so a resumed run continues exactly.
+//! them is bit for bit the uninterrupted run's (the ordering is a function of
+//! S's pattern alone, the factorisation is sequential and deterministic), so
+//! a resumed run continues exactly, also after singular steps
+//! (`cholesky_pcg_resumes_exactly_after_singular_steps`).
 
 use super::cholesky::{SymbolicCache, cholesky, factorize, solve_in_place};
 use super::split_solve::SplitScratch;
@@ -113,8 +115,7 @@ impl ReusedFactor {
         self.mat = None;
         self.map.clear();
         self.map_keys.clear();
-        // Ordered by one dissection: the preconditioner's solves run on two threads.
-        self.cache.dissect = true;
+        self.cache.set_dissect(true);
         factorize(mat.as_ref().transpose(), &mut self.cache, &mut self.l_values)?;
         self.l32.clear();
         self.l32.extend(self.l_values.iter().map(|&v| v as f32));
@@ -136,6 +137,10 @@ impl ReusedFactor {
         w: &mut Work,
         history: &mut Vec<f64>,
     ) -> Result<Outcome, SolveError> {
+        // Ordered by one dissection (the preconditioner's solves on two
+        // threads), the singular systems' direct solves too: every analysis
+        // this cache holds is one a resumed run would make.
+        self.cache.set_dissect(true);
         if sys.singular {
             self.mat = None;
             return cholesky(sys, x, w, &mut self.cache);
@@ -200,7 +205,7 @@ impl ReusedFactor {
     }
 }
 
-/// M⁻¹ = (L Lᵀ)⁻¹ of the kept factor, sequential.
+/// M⁻¹ = (L Lᵀ)⁻¹ of the kept factor (its solves on two threads, `split_solve.rs`).
 struct FactorPreconditioner<'a> {
     f: &'a ReusedFactor,
     b: &'a mut Buffers,

@@ -210,6 +210,11 @@ impl SplitSolve {
         }
     }
 
+    /// The number of unknowns.
+    pub(super) fn n(&self) -> usize {
+        self.fwd.len()
+    }
+
     /// The unknowns in each part: first half, second half, separator.
     #[cfg(test)]
     pub(super) fn sizes(&self) -> [usize; 3] {
@@ -326,7 +331,7 @@ mod tests {
         let a = channel(120, 14, 3);
         let n = a.nrows();
         let mut cache = SymbolicCache::default();
-        cache.dissect = true;
+        cache.set_dissect(true);
         let mut l = Vec::new();
         factorize(a.as_ref(), &mut cache, &mut l).unwrap();
         let split = cache.split_for_tests().expect("the channel splits");
@@ -377,5 +382,91 @@ mod tests {
         assert!(x1.iter().zip(&x2).all(|(p, q)| p.to_bits() == q.to_bits()), "thread count changed the bits");
         let err32 = (0..n).map(|i| (f64::from(x1[i]) - want[(i, 0)]).abs()).fold(0.0, f64::max);
         assert!(err32 <= 1e-4 * scale, "f32 solve off by {err32:e}");
+    }
+
+    /// An SPD matrix on the undirected `edges` of n unknowns (weights in
+    /// (0.1, 1.1) from `seed`, diagonally dominant), both triangles.
+    fn from_edges(n: usize, edges: &[(usize, usize)], seed: u64) -> SparseColMat<u32, f64> {
+        let mut rows = vec![Vec::<(u32, f64)>::new(); n];
+        let mut diag = vec![0.01; n];
+        let mut set: Vec<(usize, usize)> =
+            edges.iter().filter(|e| e.0 != e.1).map(|&(a, b)| (a.min(b), a.max(b))).collect();
+        set.sort_unstable();
+        set.dedup();
+        for (k, &(a, b)) in set.iter().enumerate() {
+            let w = 0.1 + ((k as u64 * 2654435761 + seed) % 1000) as f64 / 1000.0;
+            rows[a].push((b as u32, -w));
+            rows[b].push((a as u32, -w));
+            diag[a] += w;
+            diag[b] += w;
+        }
+        let (mut ptr, mut idx, mut val) = (vec![0u32], Vec::new(), Vec::new());
+        for (a, row) in rows.iter_mut().enumerate() {
+            row.push((a as u32, diag[a]));
+            row.sort_by_key(|e| e.0);
+            idx.extend(row.iter().map(|e| e.0));
+            val.extend(row.iter().map(|e| e.1));
+            ptr.push(idx.len() as u32);
+        }
+        SparseColMat::new(SymbolicSparseColMat::new_checked(n, n, ptr, None, idx), val)
+    }
+
+    /// Whether the dissected factor of `a` split, after checking its solve against faer's.
+    fn split_solve_agrees(a: &SparseColMat<u32, f64>) -> bool {
+        let n = a.nrows();
+        let mut cache = SymbolicCache::default();
+        cache.set_dissect(true);
+        let mut l = Vec::new();
+        factorize(a.as_ref(), &mut cache, &mut l).unwrap();
+        let b: Vec<f64> = (0..n).map(|i| ((i * 7919) % 1000) as f64 / 1000.0 - 0.4).collect();
+        let symbolic = cache.symbolic_for_tests();
+        let mut want = Mat::<f64>::from_fn(n, 1, |i, _| b[i]);
+        let need = symbolic.solve_in_place_scratch::<f64>(1, faer::Par::Seq);
+        faer::sparse::linalg::cholesky::LltRef::new(symbolic, &l).solve_in_place_with_conj(
+            faer::Conj::No,
+            want.as_mut(),
+            faer::Par::Seq,
+            faer::dyn_stack::MemStack::new(&mut MemBuffer::new(need)),
+        );
+        let mut got = b;
+        let col = MatMut::from_column_major_slice_mut(&mut got, n, 1);
+        solve_in_place(&cache, &l, col, &mut MemBuffer::new(StackReq::EMPTY), &mut SplitScratch::default());
+        let scale = (0..n).map(|i| want[(i, 0)].abs()).fold(0.0, f64::max);
+        let err = (0..n).map(|i| (got[i] - want[(i, 0)]).abs()).fold(0.0, f64::max);
+        assert!(err <= 1e-11 * scale, "n = {n}: {err:e} from faer's solve (scale {scale:e})");
+        cache.split_for_tests().is_some()
+    }
+
+    #[test]
+    fn awkward_graphs_split_or_fall_back_and_solve_right() {
+        // Shuffled labels: unknown i is `shuffle(i)`.
+        let shuffle = |n: usize| move |i: usize| (i * 7907 + 13) % n;
+        let mut splits = 0;
+        for n in [64, 97, 250, 601] {
+            let s = shuffle(n);
+            // Two or three disconnected bands.
+            for parts in [2, 3] {
+                let size = n / parts;
+                let mut e = Vec::new();
+                for c in 0..parts {
+                    let (lo, hi) = (c * size, if c + 1 == parts { n } else { (c + 1) * size });
+                    e.extend((lo..hi).flat_map(|a| (1..=3).filter(move |d| a + d < hi).map(move |d| (s(a), s(a + d)))));
+                }
+                splits += usize::from(split_solve_agrees(&from_edges(n, &e, 1)));
+            }
+            // A ring of reach 2, and a tree with hubs.
+            let ring: Vec<_> = (0..n).flat_map(|a| (1..=2).map(move |d| (s(a), s((a + d) % n)))).collect();
+            splits += usize::from(split_solve_agrees(&from_edges(n, &ring, 2)));
+            let tree: Vec<_> =
+                (1..n).map(|a| (s(a), s(if a % 7 == 0 { 0 } else { a - 1 - (a % 3).min(a - 1) }))).collect();
+            splits += usize::from(split_solve_agrees(&from_edges(n, &tree, 3)));
+            // A 2-wide strip with a quarter of the unknowns isolated and two long-range edges.
+            let m = 3 * n / 4;
+            let mut strip: Vec<_> = (0..m).flat_map(|a| [(a, a + 1), (a, a + 2)]).filter(|e| e.1 < m).collect();
+            strip.extend([(0, m / 2), (m / 3, m - 1)]);
+            let strip: Vec<_> = strip.into_iter().map(|(a, b)| (s(a), s(b))).collect();
+            splits += usize::from(split_solve_agrees(&from_edges(n, &strip, 4)));
+        }
+        assert!(splits >= 10, "only {splits} of 20 split: the test no longer exercises the split solve");
     }
 }
