@@ -264,10 +264,7 @@ fn backward<T: Real>(part: &Part, values: &[T], x: &mut [T], tmp: &mut [T]) {
         }
         for k in (0..nc).rev() {
             let col = &l[k * nr..(k + 1) * nr];
-            let mut s = x[c + k] - dot(&col[nc..], tmp);
-            for i in k + 1..nc {
-                s -= col[i] * x[c + i];
-            }
+            let s = x[c + k] - dot(&col[nc..], tmp) - dot(&col[k + 1..nc], &x[c + k + 1..c + nc]);
             x[c + k] = s / col[k];
         }
     }
