@@ -35,7 +35,8 @@
 //! triangular solves run on two threads (`split_solve.rs`): seed channel,
 //! `bench`, 150 steps from rest, the solves (`ppe_trisolve`) took 4.46 ms per
 //! step on 2 threads with faer's sequential solve of the AMD-ordered factor,
-//! and 2.48–2.73 ms split (4.28–4.61 ms split on 1 thread).
+//! and 2.48–2.73 ms split (4.28–4.61 ms on 1 thread); 2.02–2.07 ms (3.65–3.70
+//! on 1) once the backward pass's in-block sums were vectorised too.
 //!
 //! Restarts: the S that was factored and its unknowns are the solver's state
 //! ([`crate::SolverState`]), carried by checkpoints. The factor rebuilt from
