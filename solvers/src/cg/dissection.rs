@@ -37,17 +37,17 @@ pub(super) struct Dissection {
 /// The dissection of the symmetric pattern (`ptr`, `idx`: CSR or CSC, both
 /// triangles) of n unknowns, or None when n < 64, when either half would hold
 /// fewer than n/8 unknowns (a small or compact system gains nothing) or when
-/// AMD fails. The search starts from unknown 0: if that lies in a small
-/// component (a lone droplet) the halves are unbalanced and nothing is split,
-/// which costs speed, not correctness.
+/// AMD fails. The search runs in the largest connected component (a droplet
+/// or a lone particle holding unknown 0 does not decide the split); the
+/// other components join the second half.
 pub(super) fn dissect(n: usize, ptr: &[u32], idx: &[u32]) -> Option<Dissection> {
     if n < 64 {
         return None;
     }
     let mut level = vec![u32::MAX; n];
     let mut queue = Vec::with_capacity(n);
-    // Pseudo-peripheral start: from unknown 0, twice to the farthest level.
-    let mut start = 0usize;
+    // Pseudo-peripheral start: from the largest component, twice to the farthest level.
+    let mut start = largest_component(ptr, idx, n, &mut queue);
     for _ in 0..2 {
         start = bfs(ptr, idx, start, &mut level, &mut queue);
     }
@@ -84,6 +84,40 @@ pub(super) fn dissect(n: usize, ptr: &[u32], idx: &[u32]) -> Option<Dissection> 
         perm.extend(amd.iter().copied().filter(|&i| part[i as usize] == p));
     }
     Some(Dissection { perm, part })
+}
+
+/// The lowest-numbered unknown of the largest connected component (the
+/// first such component on a tie), in one sweep over all components;
+/// `queue` is scratch.
+fn largest_component(ptr: &[u32], idx: &[u32], n: usize, queue: &mut Vec<u32>) -> usize {
+    let mut seen = vec![false; n];
+    let (mut best, mut best_size) = (0usize, 0usize);
+    for a in 0..n {
+        if seen[a] {
+            continue;
+        }
+        queue.clear();
+        queue.push(a as u32);
+        seen[a] = true;
+        let mut head = 0;
+        while head < queue.len() {
+            let q = queue[head] as usize;
+            head += 1;
+            for &b in &idx[ptr[q] as usize..ptr[q + 1] as usize] {
+                if !seen[b as usize] {
+                    seen[b as usize] = true;
+                    queue.push(b);
+                }
+            }
+        }
+        if queue.len() > best_size {
+            (best, best_size) = (a, queue.len());
+        }
+        if 2 * best_size > n {
+            break; // no other component can be larger
+        }
+    }
+    best
 }
 
 /// Breadth-first levels from `start` into `level` (u32::MAX: not reached),
@@ -175,6 +209,26 @@ mod tests {
         // The halves first, the separator last.
         let parts: Vec<u8> = d.perm.iter().map(|&i| d.part[i as usize]).collect();
         assert!(parts.windows(2).all(|w| w[0] <= w[1]));
+    }
+
+    #[test]
+    fn a_small_component_holding_unknown_0_does_not_decide_the_split() {
+        // Unknowns 0..4: a droplet of four; then a 60 × 10 channel.
+        let (m, cptr, cidx) = grid(60, 10);
+        let mut ptr = vec![0u32];
+        let mut idx = Vec::new();
+        for a in 0..4u32 {
+            idx.extend((0..4u32).filter(|&b| b.abs_diff(a) <= 1));
+            ptr.push(idx.len() as u32);
+        }
+        for a in 0..m {
+            idx.extend(cidx[cptr[a] as usize..cptr[a + 1] as usize].iter().map(|&b| b + 4));
+            ptr.push(idx.len() as u32);
+        }
+        let d = dissect(m + 4, &ptr, &idx).expect("the channel splits");
+        assert!(d.part[..4].iter().all(|&p| p == SECOND), "the droplet joins the second half");
+        let first = d.part.iter().filter(|&&p| p == FIRST).count();
+        assert!(first > m / 3, "first half of {first}");
     }
 
     #[test]
