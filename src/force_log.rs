@@ -1,5 +1,7 @@
 //! forces.csv of a run: the fluid's force on each `[[force]]` body
-//! (`forces.rs`, `surface_pressure.rs`), a row at every output or, with
+//! (`forces.rs`, `surface_pressure.rs`; the `surface_pressure` columns of a
+//! coupled elastic body are its own pressure force, `forces::BodyForce`),
+//! a row at every output or, with
 //! `[output] forces_every`, on a cadence of its own.
 //!
 //! On its own cadence a row follows the first step that reaches each
@@ -120,7 +122,11 @@ impl ForceLog {
             let _g = tracing::info_span!("forces_surface").entered();
             crate::surface_pressure::surface_pressure(sim, &self.surface)
         };
-        for ((pr, vi), su) in crate::forces::forces(sim, &self.bodies).into_iter().zip(on_surface) {
+        for (f, su) in crate::forces::forces(sim, &self.bodies).into_iter().zip(on_surface) {
+            let (pr, vi) = (f.pressure, f.viscous);
+            // The surface columns: the integral on a rigid body's shape, or a
+            // coupled elastic body's own pressure force (forces.rs).
+            let su = if su[0].is_nan() { f.solid_pressure } else { su };
             row.extend([pr[0], pr[1], vi[0], vi[1], pr[0] + vi[0], pr[1] + vi[1], su[0], su[1]]);
         }
         self.file.row(&row)

@@ -14,13 +14,23 @@
 //!
 //! Per body particle a gather over its liquid neighbours, then the sum over
 //! the body in index order: independent of the thread count.
+//!
+//! On a coupled elastic body the pair sum is not the fluid's force: its
+//! terms in P_b carry the body's own PPE pressure (FSI2's flag: 793 N/m of
+//! drag against the benchmark's 208.8). [`forces`] gives such a body also
+//! the pressure force the step applies to it, Σ_a m_a a_P,a with a_P,a =
+//! −∇P/ρ of its particles in the step's own form (eq. 25, or the difference
+//! form with `[pressure] gradient = "difference"`), over all their
+//! neighbours: the body's PPE pressure continues the fluid's across the
+//! interface, so the sum is ∫ −∇P dV = −∮ P n ds over the body's current
+//! boundary, and a uniform level gives no force.
 
 use crate::boundary::walls;
 use crate::case::CaseFile;
 use crate::kernel;
 use crate::neighbours::{NeighbourList, NeighbourSearch};
 use crate::pairs::{Pairs, gather};
-use crate::physics::{Ctx, eta2, fsi, interacts};
+use crate::physics::{Ctx, eta2, fsi, interacts, pressure_gradient};
 use crate::sim::Simulation;
 
 /// The block indices of each `[[force]]` (validated names: walls after the
@@ -46,37 +56,62 @@ pub fn body_blocks(case: &CaseFile) -> Vec<(String, Vec<u32>)> {
         .collect()
 }
 
-/// [Fx, Fy] of pressure and of viscosity (N/m) on each body of `bodies`.
-/// The viscous force on a coupled solid needs the surface normals of the
-/// last step (`Stepper::solid_normals`): NaN before the first step.
-pub fn forces(sim: &Simulation, bodies: &[(String, Vec<u32>)]) -> Vec<([f64; 2], [f64; 2])> {
+/// The forces (N/m) on one body: the pair-sum pressure, the viscous part,
+/// and for a body of coupled elastic solids only, the pressure force of its
+/// particles' own gradients (module docs; NaN for any other body).
+#[derive(Clone, Copy, Debug)]
+pub struct BodyForce {
+    pub pressure: [f64; 2],
+    pub viscous: [f64; 2],
+    pub solid_pressure: [f64; 2],
+}
+
+/// The forces on each body of `bodies` ([`BodyForce`]). The viscous force on
+/// a coupled solid needs the surface normals of the last step
+/// (`Stepper::solid_normals`): NaN before the first step.
+pub fn forces(sim: &Simulation, bodies: &[(String, Vec<u32>)]) -> Vec<BodyForce> {
     let p = &sim.particles;
     let n = p.len();
     let domain = sim.stepper.settings.domain;
     let beta_max = sim.stepper.settings.beta_max;
     let on_body: Vec<bool> = (0..n).map(|i| bodies.iter().any(|(_, ids)| ids.contains(&p.block[i]))).collect();
+    let nan = BodyForce { pressure: [f64::NAN; 2], viscous: [f64::NAN; 2], solid_pressure: [f64::NAN; 2] };
     let Some(nl) = body_rows(p, &on_body, &domain) else {
-        return vec![([f64::NAN; 2], [f64::NAN; 2]); bodies.len()];
+        return vec![nan; bodies.len()];
     };
+    // Coupled solids (`physics::fsi`): total-Lagrangian ones with fluid.
+    let settings = &sim.stepper.settings;
+    let tl = settings.solid.formulation == crate::physics::solid_momentum::Formulation::TotalLagrangian;
+    let coupled = tl && p.kind.contains(&(crate::particles::Kind::Fluid as u32));
+    let mut pr2 = Vec::new();
+    if coupled && !settings.difference_gradient {
+        pressure_gradient::pressure_over_rho2(&p.p, &p.rho, &mut pr2);
+    }
+    let solid_form = coupled.then_some((settings.difference_gradient, &pr2[..]));
     let mut pairs = Pairs::default();
     pairs.compute(&nl, &p.x, &p.y, &p.h, &domain);
     let c = Ctx { p, nl: &nl, pairs: &pairs };
     let normals = sim.stepper.solid_normals();
     let normals = (normals.len() == n).then_some(normals);
-    let mut per = vec![[0.0f64; 4]; n];
-    gather(&nl, &mut per, |b, row| if on_body[b] { particle_force(&c, normals, beta_max, b, row) } else { [0.0; 4] });
+    let mut per = vec![[0.0f64; 6]; n];
+    gather(&nl, &mut per, |b, row| {
+        if on_body[b] { particle_force(&c, normals, beta_max, solid_form, b, row) } else { [0.0; 6] }
+    });
     bodies
         .iter()
         .map(|(_, ids)| {
-            let mut s = [0.0; 4];
+            let mut s = [0.0; 6];
+            let mut all_solid = true;
             for (i, f) in per.iter().enumerate() {
                 if ids.contains(&p.block[i]) {
+                    all_solid &= p.is_solid(i);
                     for (a, v) in s.iter_mut().zip(f) {
                         *a += v;
                     }
                 }
             }
-            ([s[0], s[1]], [s[2], s[3]])
+            let solid_pressure = if all_solid && coupled { [s[4], s[5]] } else { [f64::NAN; 2] };
+            BodyForce { pressure: [s[0], s[1]], viscous: [s[2], s[3]], solid_pressure }
         })
         .collect()
 }
@@ -131,14 +166,18 @@ fn body_rows(
     Some(out)
 }
 
-/// [pressure x, y, viscous x, y] of the fluid on body particle `b`.
+/// [pressure x, y, viscous x, y, solid pressure x, y] of the fluid on body
+/// particle `b`; the last two only on a coupled solid (`solid_form`: Some
+/// with coupling, with true for the difference form and P/ρ² per particle
+/// for eq. 25), m_b a_P,b (module docs).
 fn particle_force(
     c: &Ctx,
     normals: Option<&[[f64; 2]]>,
     beta_max: f64,
+    solid_form: Option<(bool, &[f64])>,
     b: usize,
     row: std::ops::Range<usize>,
-) -> [f64; 4] {
+) -> [f64; 6] {
     let p = c.p;
     let pb = p.p[b] / (p.rho[b] * p.rho[b]);
     let (mut fx, mut fy) = (0.0, 0.0);
@@ -158,15 +197,27 @@ fn particle_force(
     let visc = if p.is_solid(b) {
         match normals {
             Some(nrm) => {
-                let a = fsi::viscous_on_solid(c, nrm, beta_max, b, row);
+                let a = fsi::viscous_on_solid(c, nrm, beta_max, b, row.clone());
                 [p.mass[b] * a[0], p.mass[b] * a[1]]
             }
             None => [f64::NAN; 2],
         }
     } else {
-        wall_viscous(c, beta_max, b, row)
+        wall_viscous(c, beta_max, b, row.clone())
     };
-    [fx, fy, visc[0], visc[1]]
+    let own = match solid_form {
+        Some((difference, pr2)) if p.is_solid(b) && p.fixed[b] == 0 => {
+            // a_P as the step forms it (step.rs, the correction), over Δt = 1.
+            let a = if difference {
+                pressure_gradient::pressure_velocity_difference(c, &p.mass, &p.p, &p.rho, 1.0, b, row)
+            } else {
+                pressure_gradient::pressure_velocity(c, None, (&p.mass, pr2), (&p.p, &p.rho), 1.0, b, row)
+            };
+            [p.mass[b] * a[0], p.mass[b] * a[1]]
+        }
+        _ => [0.0; 2],
+    };
+    [fx, fy, visc[0], visc[1], own[0], own[1]]
 }
 
 /// −Σ_a m_a a_{a←b} of the Morris term with the ghost velocity (eq. 29) on

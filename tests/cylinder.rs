@@ -156,7 +156,7 @@ fn drag_of(mut sim: Simulation, times: &[f64]) -> f64 {
                 vol += p.mass[i] / p.rho0[i];
             }
         }
-        let fx = f.0[0] + f.1[0];
+        let fx = f.pressure[0] + f.viscous[0];
         // Sangani & Acrivos (1982), square array: K = F/(μU) with U the
         // superficial velocity Q/L² and F the drag of a flow driven by a mean
         // pressure gradient G_p, which is F = G_p L² (the cell's force balance;
@@ -170,8 +170,8 @@ fn drag_of(mut sim: Simulation, times: &[f64]) -> f64 {
         k_sph = fx * (L * L / vol) / (RHO * NU * u_sup);
         eprintln!(
             "t = {t}: drag {fx:.4e} N/m (pressure {:.3e}, viscous {:.3e}) of M g {:.4e}: {:+.3} %; F/(mu U) = {k_sph:.3} vs Sangani-Acrivos {k:.3} ({:+.2} %); 1 - V_fluid/L^2 = {:.4} (pi R^2/L^2 = {cc:.4})",
-            f.0[0],
-            f.1[0],
+            f.pressure[0],
+            f.viscous[0],
             m * G,
             100.0 * (fx / (m * G) - 1.0),
             100.0 * (k_sph / k - 1.0),

@@ -79,19 +79,32 @@ fn viscous_force_on_the_walls_of_a_poiseuille_flow() {
         let exact = wall_shear(f, t) * lx;
         eprintln!(
             "t = {t}: bottom viscous Fx = {:.4e} (exact {exact:.4e}, {:+.3} %), pressure Fx {:.2e}; both walls {:.4e} of 2x exact",
-            bottom.1[0],
-            100.0 * (bottom.1[0] / exact - 1.0),
-            bottom.0[0],
-            walls.1[0] / (2.0 * exact)
+            bottom.viscous[0],
+            100.0 * (bottom.viscous[0] / exact - 1.0),
+            bottom.pressure[0],
+            walls.viscous[0] / (2.0 * exact)
         );
         // Measured at 20 across: -0.59 % at t = 0.05 s (νt/L² = 0.05), -0.001 % steady.
-        assert!((bottom.1[0] / exact - 1.0).abs() < 0.01, "t = {t}: {:e} N/m against {exact:e}", bottom.1[0]);
-        assert!(bottom.0[0].abs() < 1e-6 * exact, "pressure Fx {:e} N/m in a periodic channel", bottom.0[0]);
+        assert!(
+            (bottom.viscous[0] / exact - 1.0).abs() < 0.01,
+            "t = {t}: {:e} N/m against {exact:e}",
+            bottom.viscous[0]
+        );
+        assert!(
+            bottom.pressure[0].abs() < 1e-6 * exact,
+            "pressure Fx {:e} N/m in a periodic channel",
+            bottom.pressure[0]
+        );
     }
     // Steady: the walls hold the fluid against the body force, Σ F = M f.
     let r = sphfsi::forces::forces(&sim, &bodies);
     let m = RHO * L * lx;
-    assert!((r[1].1[0] / (m * f) - 1.0).abs() < 1e-3, "walls {:e} N/m against M f = {:e}", r[1].1[0], m * f);
+    assert!(
+        (r[1].viscous[0] / (m * f) - 1.0).abs() < 1e-3,
+        "walls {:e} N/m against M f = {:e}",
+        r[1].viscous[0],
+        m * f
+    );
 }
 
 #[test]
@@ -106,19 +119,19 @@ fn pressure_force_of_a_fluid_at_rest_under_gravity() {
         let (bottom, walls) = (r[0], r[1]);
         eprintln!(
             "t = {t}: walls pressure Fy = {:.5e} (weight {weight:.5e}, {:+.3} %), bottom {:.4e}, viscous {:.2e}, max speed {:.2e}",
-            walls.0[1],
-            100.0 * (walls.0[1] / weight - 1.0),
-            bottom.0[1],
-            walls.1[1],
+            walls.pressure[1],
+            100.0 * (walls.pressure[1] / weight - 1.0),
+            bottom.pressure[1],
+            walls.viscous[1],
             sim.max_speed()
         );
         // The walls carry the weight: pressure and viscous parts together to
         // round-off of the momentum exchange; the pressure part alone measured
         // −0.96 % short (a 1.3e-8 m/s residual flow takes the rest).
-        let total = walls.0[1] + walls.1[1];
+        let total = walls.pressure[1] + walls.viscous[1];
         eprintln!("  pressure + viscous {:+.2e} of the weight", total / weight - 1.0);
         assert!((total / weight - 1.0).abs() < 1e-3, "t = {t}: walls {total:e} N/m against the weight {weight:e}");
-        assert!((walls.0[1] / weight - 1.0).abs() < 0.02, "t = {t}: pressure {:e} N/m", walls.0[1]);
+        assert!((walls.pressure[1] / weight - 1.0).abs() < 0.02, "t = {t}: pressure {:e} N/m", walls.pressure[1]);
     }
 }
 
@@ -171,7 +184,7 @@ blocks = ["cylinder"]
             p.p[i] = p0 + g * (p.x[i] - 0.0512);
         }
         let f = sphfsi::surface_pressure::surface_pressure(&sim, &pieces)[0];
-        let pair = sphfsi::forces::forces(&sim, &bodies)[0].0;
+        let pair = sphfsi::forces::forces(&sim, &bodies)[0].pressure;
         eprintln!(
             "P0 = {p0:e} Pa: surface ({:.6e}, {:.2e}) N/m, pair sum ({:.6e}, {:.2e}), -G A = {:.6e}",
             f[0],
@@ -182,5 +195,87 @@ blocks = ["cylinder"]
         );
         assert!((f[0] / (-g * area) - 1.0).abs() < 2e-3, "P0 = {p0}: Fx = {} against {}", f[0], -g * area);
         assert!(f[1].abs() < 1e-9 * (1.0 + p0) * r, "P0 = {p0}: Fy = {}", f[1]);
+    }
+}
+
+/// A coupled elastic disc off the lattice's symmetry in water at rest, with
+/// the pressure set to P0 + G (x − x_c) everywhere: its own pressure force
+/// (`forces::BodyForce::solid_pressure`, Σ m_a a_P,a of its particles) is
+/// −G A along x, A the disc's particle area Σ m/ρ0, for both forms of the
+/// gradient; with the difference form a level P0 of 1e5 Pa adds nothing,
+/// with eq. 25 it adds its level term (printed). Before this column the
+/// pair sum was all there was for such a body, and on FSI2's flag it read
+/// 793 N/m of drag against 208.8.
+#[test]
+fn an_elastic_body_feels_the_gradient_times_its_area_whatever_the_level() {
+    let (dx, r) = (0.0025, 0.02);
+    for gradient in ["difference", "symmetric"] {
+        let src = format!(
+            r#"
+[materials.water]
+density = 1000.0
+viscosity = 1.0e-3
+[materials.rubber]
+density = 1200.0
+shear_modulus = 1.0e5
+bulk_modulus = 1.0e6
+[particles]
+dx = {dx}
+h_over_dx = 1.2
+[domain]
+periodic_x = [0.0, 0.1]
+periodic_y = [0.0, 0.1]
+[[fluid]]
+material = "water"
+x = [0.0, 0.1]
+y = [0.0, 0.1]
+[[solid]]
+name = "disc"
+material = "rubber"
+x = [0.025, 0.075]
+y = [0.025, 0.075]
+circle = [0.0512, 0.0507, {r}]
+[solid_numerics]
+formulation = "total-lagrangian"
+[pressure]
+solver = "cg"
+gradient = "{gradient}"
+[time]
+t_end = 1.0
+[[force]]
+name = "disc"
+blocks = ["disc"]
+"#
+        );
+        let c = sphfsi::case::parse(&src, "disc.toml").unwrap();
+        let mut sim = Simulation::new(c, "disc.toml", &src).unwrap();
+        let bodies = sphfsi::forces::body_blocks(&sim.case);
+        let p = &sim.particles;
+        let area: f64 = (0..p.len()).filter(|&i| p.is_solid(i)).map(|i| p.mass[i] / p.rho0[i]).sum();
+        assert!((area / (std::f64::consts::PI * r * r) - 1.0).abs() < 0.05, "disc area {area}");
+        let g = 250.0; // Pa/m
+        let mut at_zero = 0.0;
+        for p0 in [0.0, 1.0e5] {
+            let p = &mut sim.particles;
+            for i in 0..p.len() {
+                p.p[i] = p0 + g * (p.x[i] - 0.0512);
+            }
+            let f = sphfsi::forces::forces(&sim, &bodies)[0];
+            let fx = f.solid_pressure[0];
+            eprintln!(
+                "{gradient}, P0 = {p0:e} Pa: own pressure force ({fx:.6e}, {:.2e}) N/m, pair sum ({:.4e}, {:.2e}), -G A = {:.6e}",
+                f.solid_pressure[1],
+                f.pressure[0],
+                f.pressure[1],
+                -g * area
+            );
+            if p0 == 0.0 {
+                at_zero = fx;
+                assert!((fx / (-g * area) - 1.0).abs() < 0.01, "{gradient}: Fx = {fx} against {}", -g * area);
+                assert!(f.solid_pressure[1].abs() < 0.01 * g * area, "{gradient}: Fy = {}", f.solid_pressure[1]);
+            } else if gradient == "difference" {
+                assert!((fx - at_zero).abs() < 1e-9 * g * area, "the level moved Fx {at_zero} -> {fx}");
+            }
+        }
     }
 }

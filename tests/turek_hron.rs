@@ -90,7 +90,8 @@ fn cfd2_drag_and_lift_within_5_percent() {
     sim.advance_to(t_end - 0.5, |_| {}).unwrap();
     let (mut pair, mut surface, mut n) = ([0.0; 2], [0.0; 2], 0u64);
     sim.advance_to(t_end, |s| {
-        let (pr, vi) = sphfsi::forces::forces(s, &bodies)[0];
+        let f = sphfsi::forces::forces(s, &bodies)[0];
+        let (pr, vi) = (f.pressure, f.viscous);
         let su = sphfsi::surface_pressure::surface_pressure(s, &pieces)[0];
         for d in 0..2 {
             pair[d] += pr[d] + vi[d];
@@ -136,7 +137,7 @@ fn schaefer_turek_drag(coarse: bool) -> f64 {
     sim.advance_to(6.0, |_| {}).unwrap();
     let (mut drag, mut n) = (0.0, 0u64);
     sim.advance_to(12.0, |s| {
-        let (_, vi) = sphfsi::forces::forces(s, &bodies)[0];
+        let vi = sphfsi::forces::forces(s, &bodies)[0].viscous;
         drag += sphfsi::surface_pressure::surface_pressure(s, &pieces)[0][0] + vi[0];
         n += 1;
     })
