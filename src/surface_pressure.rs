@@ -25,11 +25,14 @@ pub type Pieces = Vec<([f64; 2], [f64; 2])>;
 
 /// (point, n ds) of the boundary pieces of each body of
 /// `bodies` (`forces::body_blocks`); None for a body with a block that is not
-/// a fixed wall with a shape (a solid, a moving wall, a plain rectangle), or
-/// whose shape a solid overlaps: where a flag is clamped into a cylinder the
-/// circle's arc across the flag's root has no fluid on it, and the fit's
-/// pressure there (the channel's level, kPa) times its 0.02 m gave FSI3's
-/// cylinder 600 N/m of drag that is not there.
+/// a fixed wall with a shape (a solid, a moving wall, a plain rectangle).
+/// Where a coupled solid overlaps the shape (a flag clamped into a cylinder)
+/// the fit reads the solid's PPE pressure, which continues the fluid's
+/// (`surface_pressure`): the circle stays closed, and its arc across the
+/// flag's root cancels the root face of the flag's own pressure force
+/// (`forces::BodyForce`), so cylinder plus flag is the wetted surface. A fit
+/// of the fluid alone there (before session 23: None) read the channel's
+/// level, kPa, and gave FSI3's cylinder 600 N/m of drag that is not there.
 pub fn body_samples(case: &CaseFile, bodies: &[(String, Vec<u32>)]) -> Vec<Option<Pieces>> {
     let nf = case.fluid.len() as u32;
     let spacing = 0.5 * case.particles.dx;
@@ -42,12 +45,6 @@ pub fn body_samples(case: &CaseFile, bodies: &[(String, Vec<u32>)]) -> Vec<Optio
                 if wall.velocity != [0.0, 0.0] {
                     return None;
                 }
-                let overlapped = case.solid.iter().any(|b| {
-                    wall.x[1].min(b.x[1]) > wall.x[0].max(b.x[0]) && wall.y[1].min(b.y[1]) > wall.y[0].max(b.y[0])
-                });
-                if overlapped {
-                    return None;
-                }
                 all.extend(wall.shape()?.boundary_pieces(spacing));
             }
             Some(all)
@@ -56,11 +53,16 @@ pub fn body_samples(case: &CaseFile, bodies: &[(String, Vec<u32>)]) -> Vec<Optio
 }
 
 /// F = −Σ_s P(s) n_s ds_s (N/m) of each body with pieces; NaN for the others.
+/// P(s) is fitted from the fluid particles, and from coupled solid ones.
 pub fn surface_pressure(sim: &Simulation, samples: &[Option<Pieces>]) -> Vec<[f64; 2]> {
     let p = &sim.particles;
     let domain = sim.stepper.settings.domain;
     let h_max = p.h.iter().copied().fold(0.0, f64::max);
     let reach = kernel::SUPPORT * h_max;
+    // Coupled solids (total-Lagrangian with fluid, `physics::fsi`) are rows
+    // of the fluid's PPE: their pressure is read as the fluid's.
+    let tl = sim.stepper.settings.solid.formulation == crate::physics::solid_momentum::Formulation::TotalLagrangian;
+    let coupled = tl && p.kind.contains(&(crate::particles::Kind::Fluid as u32));
     samples
         .iter()
         .map(|s| {
@@ -80,7 +82,11 @@ pub fn surface_pressure(sim: &Simulation, samples: &[Option<Pieces>]) -> Vec<[f6
                 }
             }
             let near: Vec<usize> = (0..p.len())
-                .filter(|&a| p.is_fluid(a) && (lo[0]..=hi[0]).contains(&p.x[a]) && (lo[1]..=hi[1]).contains(&p.y[a]))
+                .filter(|&a| {
+                    (p.is_fluid(a) || (coupled && p.is_solid(a)))
+                        && (lo[0]..=hi[0]).contains(&p.x[a])
+                        && (lo[1]..=hi[1]).contains(&p.y[a])
+                })
                 .collect();
             let mut f = [0.0, 0.0];
             for (x, nds) in s {

@@ -279,3 +279,110 @@ blocks = ["disc"]
         }
     }
 }
+
+/// A rigid cylinder with an elastic flag clamped into it (Turek–Hron's
+/// arrangement), in water at rest with P = P0 + G (x − x_c): the cylinder's
+/// surface integral, whose arc across the flag's root reads the flag's PPE
+/// pressure, plus the flag's own pressure force is −G A of the outline (the
+/// circle and the free flag; measured −0.19 %), and a level P0 of 1e5 Pa
+/// does not move it (measured 3e-16 of P0 times the root's width): the
+/// circle is closed, the flag's difference-form sum is level-free, and in a
+/// flow the root face that sum telescopes to and the circle's arc across it
+/// carry the same PPE pressure with opposite normals.
+#[test]
+fn cylinder_and_clamped_flag_feel_the_gradient_times_their_area() {
+    let (dx, r, xc, yc) = (0.0025, 0.02, 0.0512, 0.0507);
+    let src = format!(
+        r#"
+[materials.water]
+density = 1000.0
+viscosity = 1.0e-3
+[materials.rubber]
+density = 1000.0
+shear_modulus = 1.0e5
+bulk_modulus = 1.0e6
+[particles]
+dx = {dx}
+h_over_dx = 1.2
+[domain]
+periodic_x = [0.0, 0.12]
+periodic_y = [0.0, 0.1]
+[[fluid]]
+material = "water"
+x = [0.0, 0.12]
+y = [0.0, 0.045]
+[[fluid]]
+material = "water"
+x = [0.0, 0.12]
+y = [0.055, 0.1]
+[[fluid]]
+material = "water"
+x = [0.0, 0.05]
+y = [0.045, 0.055]
+[[fluid]]
+material = "water"
+x = [0.095, 0.12]
+y = [0.045, 0.055]
+[[wall]]
+name = "cylinder"
+material = "water"
+x = [0.025, 0.0775]
+y = [0.025, 0.0775]
+circle = [{xc}, {yc}, {r}]
+[[solid]]
+name = "flag"
+material = "rubber"
+x = [0.05, 0.095]
+y = [0.045, 0.055]
+clamp = [[0.05, 0.07, 0.045, 0.055]]
+[solid_numerics]
+formulation = "total-lagrangian"
+[pressure]
+solver = "cg"
+gradient = "difference"
+[time]
+t_end = 1.0
+[[force]]
+name = "cylinder"
+blocks = ["cylinder"]
+[[force]]
+name = "flag"
+blocks = ["flag"]
+"#
+    );
+    let c = sphfsi::case::parse(&src, "flag.toml").unwrap();
+    let mut sim = Simulation::new(c, "flag.toml", &src).unwrap();
+    let bodies = sphfsi::forces::body_blocks(&sim.case);
+    let pieces = sphfsi::surface_pressure::body_samples(&sim.case, &bodies);
+    let p = &sim.particles;
+    let free_flag: f64 =
+        (0..p.len()).filter(|&i| p.is_solid(i) && p.fixed[i] == 0).map(|i| p.mass[i] / p.rho0[i]).sum();
+    // The free flag's particles start at x = 0.07; the circle's arc across the root sits at 0.0704–0.0707.
+    let area = std::f64::consts::PI * r * r + free_flag;
+    let g = 250.0; // Pa/m
+    let mut at_zero = 0.0;
+    for p0 in [0.0, 1.0e5] {
+        let p = &mut sim.particles;
+        for i in 0..p.len() {
+            p.p[i] = p0 + g * (p.x[i] - xc);
+        }
+        let cyl = sphfsi::surface_pressure::surface_pressure(&sim, &pieces)[0];
+        let flag = sphfsi::forces::forces(&sim, &bodies)[1].solid_pressure;
+        let fx = cyl[0] + flag[0];
+        eprintln!(
+            "P0 = {p0:e} Pa: cylinder {:.6e}, flag {:.6e}, sum {fx:.6e} N/m (Fy {:.2e}), -G A = {:.6e}",
+            cyl[0],
+            flag[0],
+            cyl[1] + flag[1],
+            -g * area
+        );
+        if p0 == 0.0 {
+            at_zero = fx;
+            assert!((fx / (-g * area) - 1.0).abs() < 0.01, "Fx = {fx} against {}", -g * area);
+        } else {
+            let shift = (fx - at_zero) / (p0 * 0.01);
+            eprintln!("the level moved Fx by {:.2e} of P0 times the root's width", shift);
+            assert!(shift.abs() < 1e-3, "the level moved Fx {at_zero} -> {fx}");
+        }
+    }
+}

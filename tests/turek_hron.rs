@@ -223,18 +223,37 @@ fn the_elastic_flag_is_clamped_inside_the_cylinder() {
     }
 }
 
-/// The surface integral is left out (NaN) for a wall a solid overlaps: the
-/// FSI cylinder's arc across the flag's root has no fluid on it. CFD2's
-/// rigid body keeps it.
+/// The FSI cylinder keeps its surface integral where the flag is clamped
+/// into it (the arc across the root reads the flag's PPE pressure,
+/// `surface_pressure.rs`), as CFD2's rigid body does, and the flag has its
+/// own pressure force (`forces::BodyForce`): with a uniform level of 10 kPa
+/// (FSI3's channel swings by kPa) cylinder and flag together feel less
+/// than 1e-9 N/m of it (measured 2e-13). On this initial lattice the pair
+/// sums do not feel it either (printed); in a disordered flow they do
+/// (CFD2 at t = 0.68 s: 5.6 N/m per kPa, `surface_pressure.rs`).
 #[test]
-fn no_surface_integral_where_a_flag_is_clamped_into_the_cylinder() {
-    for (name, has) in [("turek_hron_cfd2", true), ("turek_hron_fsi3", false)] {
-        let sim = case(name);
+fn the_fsi_cylinder_and_flag_forces_do_not_see_the_pressure_level() {
+    for name in ["turek_hron_cfd2", "turek_hron_fsi3"] {
+        let mut sim = case(name);
         let bodies = sphfsi::forces::body_blocks(&sim.case);
         let pieces = sphfsi::surface_pressure::body_samples(&sim.case, &bodies);
-        assert_eq!(pieces[0].is_some(), has, "{name}: body `{}`", bodies[0].0);
-        let f = sphfsi::surface_pressure::surface_pressure(&sim, &pieces);
-        assert_eq!(f[0][0].is_finite(), has, "{name}");
+        assert!(pieces[0].is_some(), "{name}: body `{}`", bodies[0].0);
+        sim.particles.p.fill(1.0e4);
+        let surface = sphfsi::surface_pressure::surface_pressure(&sim, &pieces);
+        let all = sphfsi::forces::forces(&sim, &bodies);
+        let mut total = surface[0];
+        if name == "turek_hron_fsi3" {
+            let own = all[1].solid_pressure;
+            total = [total[0] + own[0], total[1] + own[1]];
+        }
+        eprintln!(
+            "{name}, uniform 10 kPa: cylinder (+ flag) {:.2e}, {:.2e} N/m; pair sums {:.3e}, {:.3e}",
+            total[0],
+            total[1],
+            all.iter().map(|f| f.pressure[0]).sum::<f64>(),
+            all.iter().map(|f| f.pressure[1]).sum::<f64>()
+        );
+        assert!(total[0].abs() < 1e-9 && total[1].abs() < 1e-9, "{name}: {total:?}");
     }
 }
 
