@@ -17,6 +17,13 @@ that spikes between steps, sampled every step (`[output] forces_every = 0`),
 it is the mean to quote, as (max + min)/2 follows the spikes; the
 frequency is from the mean spacing of successive maxima (and of minima), with
 each extremum located by a parabola through the three samples around it.
+With --harmonic F (Hz), for a signal with step-to-step noise (the
+projection's forces), the signal is instead fitted by least squares over the
+window as c0 + sum over k = 1..3 of a_k cos(2 pi k F t) + b_k sin(2 pi k F t),
+and the fit's mean c0, its amplitude (max - min)/2 over a period and each
+harmonic's amplitude are printed (the benchmark's drag oscillates at 2F, its
+lift at F, F the flag's frequency from the tip's series); the extrema and
+cycles are then skipped.
 With --average-with, the signal is the mean of the two tracers' columns (the
 Turek-Hron point A between the two tip particles of an even number of
 layers); both files must have the same times. The half-amplitude of each
@@ -26,7 +33,48 @@ Standard library only.
 """
 import argparse
 import csv
+import math
 import sys
+
+
+def solve(m, r):
+    """x of m x = r by Gaussian elimination with partial pivoting (small dense systems)."""
+    n = len(r)
+    a = [row[:] + [r[i]] for i, row in enumerate(m)]
+    for c in range(n):
+        p = max(range(c, n), key=lambda i: abs(a[i][c]))
+        if a[p][c] == 0.0:
+            sys.exit("--harmonic: the fit is singular (too few samples per period?)")
+        a[c], a[p] = a[p], a[c]
+        for i in range(c + 1, n):
+            f = a[i][c] / a[c][c]
+            for j in range(c, n + 1):
+                a[i][j] -= f * a[c][j]
+    x = [0.0] * n
+    for i in reversed(range(n)):
+        x[i] = (a[i][n] - sum(a[i][j] * x[j] for j in range(i + 1, n))) / a[i][i]
+    return x
+
+
+def harmonic_fit(t, y, freq, order=3):
+    """Least-squares c0 + sum_k a_k cos(2 pi k f t) + b_k sin(2 pi k f t), k = 1..order: (coefficients, model)."""
+    def basis(tt):
+        out = [1.0]
+        for k in range(1, order + 1):
+            w = 2.0 * math.pi * k * freq * tt
+            out += [math.cos(w), math.sin(w)]
+        return out
+    n = 1 + 2 * order
+    m = [[0.0] * n for _ in range(n)]
+    r = [0.0] * n
+    for tt, yy in zip(t, y):
+        q = basis(tt)
+        for i in range(n):
+            r[i] += q[i] * yy
+            for j in range(n):
+                m[i][j] += q[i] * q[j]
+    c = solve(m, r)
+    return c, (lambda tt: sum(ci * qi for ci, qi in zip(c, basis(tt))))
 
 
 def extrema(t, y, sign):
@@ -51,6 +99,8 @@ def main():
     ap.add_argument("--ref-mean", type=float)
     ap.add_argument("--ref-amp", type=float)
     ap.add_argument("--ref-freq", type=float)
+    ap.add_argument("--harmonic", type=float, metavar="F",
+                    help="fit harmonics 1-3 of F Hz instead of reading extrema (noisy forces)")
     a = ap.parse_args()
     try:
         rows = list(csv.DictReader(open(a.csv)))
@@ -78,6 +128,27 @@ def main():
         t, y = t[:n], [0.5 * (y[i] + y2[i]) for i in range(n)]
     if len(t) < 5:
         sys.exit(f"{a.csv}: fewer than 5 samples after t = {a.t_start}")
+    if a.harmonic is not None:
+        f = a.harmonic
+        if not f > 0.0:
+            sys.exit(f"--harmonic: expected a frequency > 0 Hz, got {f}")
+        periods = (t[-1] - t[0]) * f
+        if periods < 1.0:
+            sys.exit(f"--harmonic: the window {t[0]}..{t[-1]} s holds {periods:.2f} periods of {f} Hz; expected at least 1")
+        c, model = harmonic_fit(t, y, f)
+        fine = [model(t[0] + i / (400.0 * f)) for i in range(400)]
+        amp = 0.5 * (max(fine) - min(fine))
+        rms = math.sqrt(sum((yy - model(tt)) ** 2 for tt, yy in zip(t, y)) / len(t))
+        what = f"{a.csv}" + (f" and {a.average_with} (mean)" if a.average_with else "")
+        print(f"{what}: {a.column} over {t[0]} <= t <= {t[-1]} s, {len(t)} samples, {periods:.2f} periods of {f} Hz")
+        print("  harmonic amplitudes: " + ", ".join(
+            f"{k} F {math.hypot(c[2 * k - 1], c[2 * k]):.4e}" for k in range(1, 4)) + f"; residual rms {rms:.4e}")
+        for name, val, ref in (("mean", c[0], a.ref_mean), ("amplitude", amp, a.ref_amp)):
+            line = f"  {name:10s} {val: .6e}"
+            if ref is not None:
+                line += f"   reference {ref: .6e}   error {100.0 * (val / ref - 1.0):+.2f} %"
+            print(line)
+        return
     hi, lo = extrema(t, y, 1.0), extrema(t, y, -1.0)
     ymax = max(v for _, v in hi) if hi else max(y)
     ymin = min(v for _, v in lo) if lo else min(y)
