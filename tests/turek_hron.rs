@@ -304,6 +304,45 @@ fn oscillation(series: &[(f64, f64)]) -> (f64, f64, f64, usize) {
     (mean, 0.5 * (max - min), freq, periods)
 }
 
+/// The fine-flag variants (`cases/turek_hron_fsi*_fine_flag.toml`): the flag
+/// at Δx = 2.5 mm in the 5 mm fluid, 8 layers of 160 particles, its first 20
+/// columns (x < 0.25 m) clamped inside the cylinder, and the two tracers on
+/// the tip particles beside A, 1.25 mm either side of the centreline.
+#[test]
+fn the_fine_flag_cases_have_eight_layers_and_their_tracers_beside_a() {
+    for name in ["turek_hron_fsi2_fine_flag", "turek_hron_fsi3_fine_flag"] {
+        let sim = case(name);
+        let p = &sim.particles;
+        let solids: Vec<usize> = (0..p.len()).filter(|&i| p.kind_of(i) == Kind::Solid).collect();
+        assert_eq!(solids.len(), 160 * 8, "{name}");
+        assert_eq!(solids.iter().filter(|&&i| p.fixed[i] != 0).count(), 20 * 8, "{name}");
+        for tr in &sim.case.tracer {
+            let near = solids.iter().any(|&i| (p.x[i] - tr.at[0]).hypot(p.y[i] - tr.at[1]) < 1e-9);
+            assert!(near, "{name}: tracer {} at {:?} on no flag particle", tr.name, tr.at);
+            assert!((tr.at[0] - 0.59875).abs() < 1e-12 && ((tr.at[1] - 0.2).abs() - 0.00125).abs() < 1e-12);
+        }
+        assert_eq!(sim.case.tracer.len(), 2, "{name}");
+    }
+}
+
+/// The fine-flag FSI3 (`cargo test --release --test turek_hron -- --ignored
+/// fine_flag`): as `fsi3_tip_amplitude_and_frequency_within_10_percent`,
+/// with the flag at 8 layers (the case header has the CLI run's figures).
+#[test]
+#[ignore]
+fn fsi3_fine_flag_tip_amplitude_and_frequency_within_10_percent() {
+    tip_within_10_percent("turek_hron_fsi3_fine_flag", 2.9, 34.90e-3, 5.46);
+}
+
+/// The fine-flag FSI2 (`cargo test --release --test turek_hron -- --ignored
+/// fine_flag`): as `fsi2_tip_amplitude_and_frequency_within_10_percent`,
+/// with the flag at 8 layers (the case header has the CLI run's figures).
+#[test]
+#[ignore]
+fn fsi2_fine_flag_tip_amplitude_and_frequency_within_10_percent() {
+    tip_within_10_percent("turek_hron_fsi2_fine_flag", 7.0, 80.6e-3, 2.0);
+}
+
 /// The full FSI3 run (`cargo test --release --test turek_hron -- --ignored
 /// fsi3`; ≈ 1 h on 2 cores): point A's y-displacement over t ≥ 2.9 s, once
 /// the oscillation that starts at t ≈ 1.7 s has settled, within 10 % of
