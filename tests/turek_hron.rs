@@ -326,8 +326,10 @@ fn the_fine_flag_cases_have_eight_layers_and_their_tracers_beside_a() {
 }
 
 /// The fine-flag FSI3 (`cargo test --release --test turek_hron -- --ignored
-/// fine_flag`): as `fsi3_tip_amplitude_and_frequency_within_10_percent`,
-/// with the flag at 8 layers (the case header has the CLI run's figures).
+/// fine_flag`; ≈ 3 h on one core, to the case's t_end = 4 s): as
+/// `fsi3_tip_amplitude_and_frequency_within_10_percent`, with the flag at 8
+/// layers. Expected to fail on the amplitude: the CLI run (session 23, to
+/// t = 3.46 s) gave 42.3e-3 m (+21.1 %) at 5.58 Hz (+2.3 %) over 2.9–3.46 s.
 #[test]
 #[ignore]
 fn fsi3_fine_flag_tip_amplitude_and_frequency_within_10_percent() {
