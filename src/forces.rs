@@ -15,15 +15,27 @@
 //! Per body particle a gather over its liquid neighbours, then the sum over
 //! the body in index order: independent of the thread count.
 //!
-//! On a coupled elastic body the pair sum is not the fluid's force: its
-//! terms in P_b carry the body's own PPE pressure (FSI2's flag: 793 N/m of
-//! drag against the benchmark's 208.8). [`forces`] gives such a body also
-//! the pressure force the step applies to it, Σ_a m_a a_P,a with a_P,a =
-//! −∇P/ρ of its particles in the step's own form (eq. 25, or the difference
-//! form with `[pressure] gradient = "difference"`), over all their
-//! neighbours: the body's PPE pressure continues the fluid's across the
-//! interface, so the sum is ∫ −∇P dV = −∮ P n ds over the body's current
-//! boundary, and a uniform level gives no force.
+//! On a coupled elastic body the pair sum is not the force the step
+//! applies: between fluid and a solid the step takes the density-jump form
+//! m_b (P_a + P_b)/(ρ_a ρ_b) (`pressure_gradient`), or the difference form,
+//! where the pair sum keeps the fluid's P_a/ρ_a² + P_b/ρ_b², which weights
+//! the pressure by ρ_s/ρ_f more (FSI2's flag, ten times the fluid's density:
+//! the flag alone read 793 N/m of drag, the benchmark's cylinder + flag
+//! 208.8). [`forces`] gives such a body also the pressure force the step
+//! applies to it, Σ_a m_a a_P,a over its free (unclamped) particles, with
+//! a_P,a = −∇P/ρ in the step's own form (eq. 25 with the density-jump pairs,
+//! or the difference form with `[pressure] gradient = "difference"`), over
+//! all their neighbours. It is evaluated on the output state (ρ and x of
+//! t^{n+1}, where the step used ρ̃ and xⁿ: a difference of the order of the
+//! density error). The body's PPE pressure continues the fluid's across the
+//! interface, so the sum approximates ∫ −∇P dV = −∮ P n ds over the free
+//! part's boundary, including the face where it meets its clamp: a clamped
+//! part is held, not moved, and where it sits inside a rigid body (FSI's
+//! flag in the cylinder) its load belongs to that body's surface integral,
+//! whose arc across the root reads the flag's pressure (`surface_pressure`).
+//! Where a clamp is wetted (the elastic gate's top strip) the fluid's load
+//! on it is not in the column. With the difference form a uniform level
+//! gives no force; a fully clamped body gives 0.
 
 use crate::boundary::walls;
 use crate::case::CaseFile;

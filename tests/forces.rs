@@ -286,9 +286,7 @@ blocks = ["disc"]
 /// pressure, plus the flag's own pressure force is −G A of the outline (the
 /// circle and the free flag; measured −0.19 %), and a level P0 of 1e5 Pa
 /// does not move it (measured 3e-16 of P0 times the root's width): the
-/// circle is closed, the flag's difference-form sum is level-free, and in a
-/// flow the root face that sum telescopes to and the circle's arc across it
-/// carry the same PPE pressure with opposite normals.
+/// circle is closed and the flag's difference-form sum is level-free.
 #[test]
 fn cylinder_and_clamped_flag_feel_the_gradient_times_their_area() {
     let (dx, r, xc, yc) = (0.0025, 0.02, 0.0512, 0.0507);
@@ -382,7 +380,7 @@ blocks = ["flag"]
         } else {
             let shift = (fx - at_zero) / (p0 * 0.01);
             eprintln!("the level moved Fx by {:.2e} of P0 times the root's width", shift);
-            assert!(shift.abs() < 1e-3, "the level moved Fx {at_zero} -> {fx}");
+            assert!(shift.abs() < 1e-9, "the level moved Fx {at_zero} -> {fx}");
         }
     }
 }

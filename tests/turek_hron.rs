@@ -230,7 +230,10 @@ fn the_elastic_flag_is_clamped_inside_the_cylinder() {
 /// (FSI3's channel swings by kPa) cylinder and flag together feel less
 /// than 1e-9 N/m of it (measured 2e-13). On this initial lattice the pair
 /// sums do not feel it either (printed); in a disordered flow they do
-/// (CFD2 at t = 0.68 s: 5.6 N/m per kPa, `surface_pressure.rs`).
+/// (CFD2 at t = 0.68 s: 5.6 N/m per kPa, `surface_pressure.rs`). A uniform
+/// (or linear) field is fitted exactly from the fluid alone too, so this
+/// test does not tell the arc's solid-reading fit from a fluid-only one; it
+/// checks that the two bodies together stay closed.
 #[test]
 fn the_fsi_cylinder_and_flag_forces_do_not_see_the_pressure_level() {
     for name in ["turek_hron_cfd2", "turek_hron_fsi3"] {

@@ -9,7 +9,9 @@ Usage:
 Reads a tracer CSV written by `sphfsi run` (columns t, x, y, disp_x, disp_y, ...),
 or any CSV with a `t` column (forces.csv); `--column a+b+c` takes the sum of
 columns (the drag on cylinder + flag: cylinder_fx_surface_pressure+
-cylinder_fx_viscous+flag_fx_total).
+cylinder_fx_viscous+flag_fx_surface_pressure+flag_fx_viscous; on an elastic
+flag the surface_pressure columns are its own pressure force, the _total
+ones the pair sum, which is not what the step applies there).
 Over t >= t-start, the mean and amplitude are (max + min)/2 and (max - min)/2
 of the signal, the convention of the Turek-Hron benchmark tables; the time
 mean (trapezoidal, over the samples' own times) is printed too: for a force
@@ -20,8 +22,8 @@ each extremum located by a parabola through the three samples around it.
 With --harmonic F (Hz), for a signal with step-to-step noise (the
 projection's forces), the signal is instead fitted by least squares over the
 window as c0 + sum over k = 1..3 of a_k cos(2 pi k F t) + b_k sin(2 pi k F t),
-and the fit's mean c0, its amplitude (max - min)/2 over a period and each
-harmonic's amplitude are printed (the benchmark's drag oscillates at 2F, its
+and the fit's mean (max + min)/2 and amplitude (max - min)/2 over a period,
+its time mean c0 and each harmonic's amplitude are printed (the benchmark's drag oscillates at 2F, its
 lift at F, F the flag's frequency from the tip's series); the extrema and
 cycles are then skipped.
 With --average-with, the signal is the mean of the two tracers' columns (the
@@ -43,8 +45,9 @@ def solve(m, r):
     a = [row[:] + [r[i]] for i, row in enumerate(m)]
     for c in range(n):
         p = max(range(c, n), key=lambda i: abs(a[i][c]))
-        if a[p][c] == 0.0:
-            sys.exit("--harmonic: the fit is singular (too few samples per period?)")
+        scale = max(abs(v) for v in m[c]) or 1.0
+        if abs(a[p][c]) <= 1e-12 * scale:
+            sys.exit("--harmonic: the fit is singular (too few samples per period, or samples aliased to F?)")
         a[c], a[p] = a[p], a[c]
         for i in range(c + 1, n):
             f = a[i][c] / a[c][c]
@@ -90,6 +93,25 @@ def extrema(t, y, sign):
     return out
 
 
+def samples(path, rows, names, t_start):
+    """(t, sum of the columns `names`) of the rows with t >= t_start; exits naming the row on a bad value."""
+    t, y = [], []
+    for k, r in enumerate(rows, start=2):
+        try:
+            tt = float(r["t"])
+            if tt < t_start:
+                continue
+            v = sum(float(r[n]) for n in names)
+        except (TypeError, ValueError):
+            sys.exit(f"{path}: line {k}: a value of t or {'+'.join(names)} is missing or not a number "
+                     "(a file still being written?)")
+        if not (math.isfinite(tt) and math.isfinite(v)):
+            sys.exit(f"{path}: line {k}: t = {tt}, {'+'.join(names)} = {v}: expected finite numbers")
+        t.append(tt)
+        y.append(v)
+    return t, y
+
+
 def main():
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("csv")
@@ -110,8 +132,7 @@ def main():
     for name in names:
         if not rows or name not in rows[0]:
             sys.exit(f"{a.csv}: no column `{name}` (has: {', '.join(rows[0].keys()) if rows else 'nothing'})")
-    t = [float(r["t"]) for r in rows if float(r["t"]) >= a.t_start]
-    y = [sum(float(r[n]) for n in names) for r in rows if float(r["t"]) >= a.t_start]
+    t, y = samples(a.csv, rows, names, a.t_start)
     if a.average_with:
         try:
             other = list(csv.DictReader(open(a.average_with)))
@@ -120,8 +141,7 @@ def main():
         for name in names:
             if not other or name not in other[0]:
                 sys.exit(f"{a.average_with}: no column `{name}`")
-        t2 = [float(r["t"]) for r in other if float(r["t"]) >= a.t_start]
-        y2 = [sum(float(r[n]) for n in names) for r in other if float(r["t"]) >= a.t_start]
+        t2, y2 = samples(a.average_with, other, names, a.t_start)
         n = min(len(t), len(t2))
         if any(abs(t[i] - t2[i]) > 1e-12 * max(1.0, abs(t[i])) for i in range(n)):
             sys.exit(f"{a.csv} and {a.average_with}: the sample times differ")
@@ -132,6 +152,10 @@ def main():
         f = a.harmonic
         if not f > 0.0:
             sys.exit(f"--harmonic: expected a frequency > 0 Hz, got {f}")
+        if a.ref_freq is not None:
+            print("tip_stats: --ref-freq is not used with --harmonic (the frequency is given, not measured)")
+        if len(t) < 7:
+            sys.exit(f"{a.csv}: {len(t)} samples after t = {a.t_start}; --harmonic fits 7 coefficients")
         periods = (t[-1] - t[0]) * f
         if periods < 1.0:
             sys.exit(f"--harmonic: the window {t[0]}..{t[-1]} s holds {periods:.2f} periods of {f} Hz; expected at least 1")
@@ -143,7 +167,8 @@ def main():
         print(f"{what}: {a.column} over {t[0]} <= t <= {t[-1]} s, {len(t)} samples, {periods:.2f} periods of {f} Hz")
         print("  harmonic amplitudes: " + ", ".join(
             f"{k} F {math.hypot(c[2 * k - 1], c[2 * k]):.4e}" for k in range(1, 4)) + f"; residual rms {rms:.4e}")
-        for name, val, ref in (("mean", c[0], a.ref_mean), ("amplitude", amp, a.ref_amp)):
+        mid = 0.5 * (max(fine) + min(fine))
+        for name, val, ref in (("mean", mid, a.ref_mean), ("time mean", c[0], a.ref_mean), ("amplitude", amp, a.ref_amp)):
             line = f"  {name:10s} {val: .6e}"
             if ref is not None:
                 line += f"   reference {ref: .6e}   error {100.0 * (val / ref - 1.0):+.2f} %"
