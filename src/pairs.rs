@@ -10,6 +10,7 @@
 
 use crate::kernel;
 use crate::neighbours::{Domain, NeighbourList};
+use crate::particles::{Kind, Particles};
 use rayon::prelude::*;
 
 /// Rows below which [`Pairs::compute`] stops splitting its work.
@@ -31,6 +32,8 @@ pub struct Pairs {
     period: [(f64, f64); 2],
     /// Both axes open: x_ab is the plain difference (`sep_from`).
     open: bool,
+    /// Rows of the fast path (`Pairs::mark_plain`); empty until marked for these entries.
+    plain: Vec<bool>,
 }
 
 impl Pairs {
@@ -40,6 +43,8 @@ impl Pairs {
     /// grown to the list's size.
     pub fn compute(&mut self, nl: &NeighbourList, x: &[f64], y: &[f64], h: &[f64], domain: &Domain) {
         let m = nl.indices.len();
+        // Marks of earlier entries no longer hold.
+        self.plain.clear();
         self.f.resize(m, 0.0);
         self.w.resize(m, 0.0);
         let n = nl.len();
@@ -50,6 +55,38 @@ impl Pairs {
         self.set_domain(*domain);
         let geo = Geometry { nl, x: &self.x, y: &self.y, h: &self.h, domain };
         geo.fill(0..n, &mut self.f, &mut self.w);
+    }
+
+    /// Marks the rows whose particle and every neighbour are fluid
+    /// (`Kind::Fluid`), when every fluid particle has one mass, μ, ρ0 and h
+    /// (bit for bit; one fluid at one resolution, the usual case). In such a
+    /// row each neighbour's values are the row particle's own, so a pass may
+    /// read them once per row and skip the kind tests: the same operations
+    /// on the same values, so bit for bit the general loop's result
+    /// (`physics::viscous` and the others, tested in `tests/plain_rows.rs`). Far from walls,
+    /// solids and buffers that is nearly every fluid row. With several
+    /// fluids no row is marked. Cleared by [`Pairs::compute`].
+    pub fn mark_plain(&mut self, nl: &NeighbourList, p: &Particles) {
+        let n = nl.len();
+        self.plain.clear();
+        self.plain.resize(n, false);
+        let fluid = Kind::Fluid as u32;
+        let key = |i: usize| (p.mass[i].to_bits(), p.mu[i].to_bits(), p.rho0[i].to_bits(), p.h[i].to_bits());
+        let Some(first) = (0..n).find(|&i| p.kind[i] == fluid) else { return };
+        let k0 = key(first);
+        if !(0..n).all(|i| p.kind[i] != fluid || key(i) == k0) {
+            return;
+        }
+        let kind = &p.kind;
+        gather(nl, &mut self.plain, |a, row| {
+            kind[a] == fluid && nl.indices[row].iter().all(|&b| kind[b as usize] == fluid)
+        });
+    }
+
+    /// Whether row `a` is marked by [`Pairs::mark_plain`] (false when unmarked).
+    #[inline]
+    pub fn is_plain(&self, a: usize) -> bool {
+        self.plain.get(a).copied().unwrap_or(false)
     }
 
     /// The domain of the minimum image.

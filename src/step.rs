@@ -272,6 +272,7 @@ impl Stepper {
         {
             let _g = tracing::info_span!("pair_geometry").entered();
             self.pairs.compute(&self.nl, &p.x, &p.y, &p.h, &domain);
+            self.pairs.mark_plain(&self.nl, p);
         }
         let tl =
             self.settings.solid.formulation == Formulation::TotalLagrangian && p.kind.contains(&(Kind::Solid as u32));

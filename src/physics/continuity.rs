@@ -35,7 +35,18 @@ pub fn density_rate(
     let p = c.p;
     let mut s = 0.0;
     let (xa, ua, va) = (c.pairs.pos(a), u[a], v[a]);
-    for (&b, &f) in c.nl.indices[row.clone()].iter().zip(&c.pairs.f[row]) {
+    let entries = c.nl.indices[row.clone()].iter().zip(&c.pairs.f[row]);
+    if c.pairs.is_plain(a) {
+        // Every neighbour of a plain row interacts with it (`Pairs::mark_plain`).
+        for (&b, &f) in entries {
+            let b = b as usize;
+            let (dx, dy) = c.pairs.sep_from(xa, b);
+            let div = (ua - u[b]) * dx * f + (va - v[b]) * dy * f;
+            s += vol[b] * div;
+        }
+        return rho[a] * s;
+    }
+    for (&b, &f) in entries {
         let b = b as usize;
         if !super::interacts(p, a, b) {
             continue;

@@ -16,10 +16,19 @@ pub fn rate(c: &Ctx, (rho, vol): (&[f64], &[f64]), delta: f64, c0: f64, a: usize
         return 0.0;
     }
     let mut s = 0.0;
-    for k in row {
-        let b = c.nl.indices[k] as usize;
-        if p.is_liquid(b) {
-            s += vol[b] * (rho[b] - rho[a]) * c.pairs.f[k];
+    let entries = c.nl.indices[row.clone()].iter().zip(&c.pairs.f[row]);
+    if c.pairs.is_plain(a) {
+        // Every neighbour of a plain row is fluid (`Pairs::mark_plain`).
+        for (&b, &f) in entries {
+            let b = b as usize;
+            s += vol[b] * (rho[b] - rho[a]) * f;
+        }
+    } else {
+        for (&b, &f) in entries {
+            let b = b as usize;
+            if p.is_liquid(b) {
+                s += vol[b] * (rho[b] - rho[a]) * f;
+            }
         }
     }
     -2.0 * delta * p.h[a] * c0 * s

@@ -31,6 +31,20 @@ pub fn coefficients(
     let (solid_a, sub_a) = (p.is_solid(a), crate::multirate::substepped(p, a));
     let (rt_a, r0_a, h_a, xa) = (rho_t[a], p.rho0[a], pairs.h[a], pairs.pos(a));
     let (idx, f) = (&c.nl.indices[row.clone()], &pairs.f[row]);
+    if pairs.is_plain(a) && std::ptr::eq(mass, &p.mass[..]) {
+        // Every neighbour is fluid with a's m, ρ0 and h (`Pairs::mark_plain`):
+        // the loop below with b's values read as a's (no cross factor, and
+        // a multi-rate pair scale of 1 between two fluid particles).
+        let (m, e2) = (8.0 * mass[a], eta2(0.5 * (h_a + h_a)));
+        for ((o, &b), &f_ab) in out.iter_mut().zip(idx).zip(f) {
+            let b = b as usize;
+            let (dx, dy) = pairs.sep_from(xa, b);
+            let r2 = dx * dx + dy * dy;
+            let s = rt_a + rho_t[b];
+            *o = -m / (s * s) * f_ab * r2 / (r2 + e2);
+        }
+        return;
+    }
     for ((o, &b), &f_ab) in out.iter_mut().zip(idx).zip(f) {
         let b = b as usize;
         if ((solid_a || p.is_solid(b)) && !coupled) || !super::interacts(p, a, b) {

@@ -68,7 +68,22 @@ pub fn pressure_velocity(
     let solid_a = p.is_solid(a);
     let (mut sx, mut sy) = (0.0, 0.0);
     let xa = c.pairs.pos(a);
-    for (&b, &f) in c.nl.indices[row.clone()].iter().zip(&c.pairs.f[row]) {
+    let entries = c.nl.indices[row.clone()].iter().zip(&c.pairs.f[row]);
+    if lmat.is_none() && !solid_a && c.pairs.is_plain(a) && std::ptr::eq(mass, &p.mass[..]) {
+        // Every neighbour is fluid of a's mass (`Pairs::mark_plain`): the
+        // fluid–fluid branch below, m_b read as m_a.
+        let m = mass[a];
+        for (&b, &f) in entries {
+            let b = b as usize;
+            let (dx, dy) = c.pairs.sep_from(xa, b);
+            let (wx, wy) = (f * dx, f * dy);
+            let pb = pr2[b];
+            sx += m * (pa * wx + pb * wx);
+            sy += m * (pa * wy + pb * wy);
+        }
+        return [-dt * sx, -dt * sy];
+    }
+    for (&b, &f) in entries {
         let b = b as usize;
         if !super::interacts(p, a, b) {
             continue;

@@ -77,20 +77,70 @@ pub fn shift(
     let h = p.h[a];
     // Δp from the particle's own area m/ρ0 = Δp².
     let w_dp = kernel::w((p.mass[a] / p.rho0[a]).sqrt(), h);
+    let Some([gx, gy, gux, guy, gvx, gvy]) = (match (c.pairs.is_plain(a), sp.clump_n) {
+        // x⁴ as `powi` forms it, (x·x)·(x·x) (its 1·y is exact), unrolled.
+        (true, 4) => sums::<true>(c, sp, vol, a, row, w_dp, |x| (x * x) * (x * x)),
+        (true, n) => sums::<true>(c, sp, vol, a, row, w_dp, |x| powi(x, n)),
+        (false, 4) => sums::<false>(c, sp, vol, a, row, w_dp, |x| (x * x) * (x * x)),
+        (false, n) => sums::<false>(c, sp, vol, a, row, w_dp, |x| powi(x, n)),
+    }) else {
+        return [0.0; 4];
+    };
+    let d = match sp.form {
+        ShiftForm::PerStep => sp.coefficient * h * h * fraction.min(1.0),
+        ShiftForm::Velocity => sp.coefficient * h * p.u[a].hypot(p.v[a]) * dt,
+    };
+    let (mut sx, mut sy) = (-d * gx, -d * gy);
+    let cap = 0.1 * h;
+    // |δr| ≤ cap. `hypot` (a library call, 4 % of a Taylor–Green step when
+    // made for every particle) only where the squares come within 1e-3 of
+    // the cap or fail to compare (overflow, NaN): the same outcome, since
+    // the squares' sum is within a few ulp of hypot².
+    let l2 = sx * sx + sy * sy;
+    if l2.is_nan() || l2 >= 0.999 * cap * cap {
+        let len = sx.hypot(sy);
+        if len > cap {
+            sx *= cap / len;
+            sy *= cap / len;
+        }
+    }
+    if !sp.velocity_correction {
+        return [sx, sy, 0.0, 0.0];
+    }
+    [sx, sy, sx * gux + sy * guy, sx * gvx + sy * gvy]
+}
+
+/// The sums of row `a`: ∇C_a (x, y) and ∇u_a (∂u/∂x, ∂u/∂y, ∂v/∂x, ∂v/∂y);
+/// None when a buffer neighbour excludes the row (unless `near_buffers`).
+/// `PLAIN`: the row is marked by `Pairs::mark_plain` (no buffer neighbour,
+/// and every neighbour's m/ρ0 is a's), so those reads are skipped; `pow` is
+/// x ↦ x^clump_n.
+#[inline(always)]
+#[allow(clippy::too_many_arguments)] // the row, its weights and the two specialisations
+fn sums<const PLAIN: bool>(
+    c: &Ctx,
+    sp: &ShiftParams,
+    vol: &[f64],
+    a: usize,
+    row: std::ops::Range<usize>,
+    w_dp: f64,
+    pow: impl Fn(f64) -> f64,
+) -> Option<[f64; 6]> {
+    let p = c.p;
     let (mut gx, mut gy) = (0.0, 0.0);
     let (mut gux, mut guy, mut gvx, mut gvy) = (0.0, 0.0, 0.0, 0.0);
-    let (xa, ua, va) = (c.pairs.pos(a), p.u[a], p.v[a]);
+    let (xa, ua, va, vol_a) = (c.pairs.pos(a), p.u[a], p.v[a], vol[a]);
     let entries = c.nl.indices[row.clone()].iter().zip(&c.pairs.f[row.clone()]).zip(&c.pairs.w[row]);
     for ((&b, &f), &w) in entries {
         let b = b as usize;
-        if !sp.near_buffers && p.is_buffer(b) {
-            return [0.0; 4];
+        if !PLAIN && !sp.near_buffers && p.is_buffer(b) {
+            return None;
         }
-        let vol = vol[b];
+        let vol = if PLAIN { vol_a } else { vol[b] };
         let (dx, dy) = c.pairs.sep_from(xa, b);
         let (wx, wy) = (f * dx, f * dy);
         let ratio = w / w_dp;
-        let clump = 1.0 + sp.clump_r * powi(ratio, sp.clump_n);
+        let clump = 1.0 + sp.clump_r * pow(ratio);
         gx += vol * clump * wx;
         gy += vol * clump * wy;
         let (du, dv) = (p.u[b] - ua, p.v[b] - va);
@@ -99,21 +149,7 @@ pub fn shift(
         gvx += vol * dv * wx;
         gvy += vol * dv * wy;
     }
-    let d = match sp.form {
-        ShiftForm::PerStep => sp.coefficient * h * h * fraction.min(1.0),
-        ShiftForm::Velocity => sp.coefficient * h * p.u[a].hypot(p.v[a]) * dt,
-    };
-    let (mut sx, mut sy) = (-d * gx, -d * gy);
-    let len = sx.hypot(sy);
-    let cap = 0.1 * h;
-    if len > cap {
-        sx *= cap / len;
-        sy *= cap / len;
-    }
-    if !sp.velocity_correction {
-        return [sx, sy, 0.0, 0.0];
-    }
-    [sx, sy, sx * gux + sy * guy, sx * gvx + sy * gvy]
+    Some([gx, gy, gux, guy, gvx, gvy])
 }
 
 /// xⁿ by binary powering, inlined: the operations of `f64::powi` with a

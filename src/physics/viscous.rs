@@ -29,6 +29,21 @@ pub fn acceleration(
     // Row a's values, read once (the same expressions as per pair, so the same bits).
     let (xa, ua, va, mu_a, r0_a, h_a) = (pairs.pos(a), p.u[a], p.v[a], p.mu[a], p.rho0[a], pairs.h[a]);
     let entries = c.nl.indices[row.clone()].iter().zip(&pairs.f[row.clone()]);
+    if pairs.is_plain(a) {
+        // Every neighbour is fluid with a's m, μ, ρ0 and h (`Pairs::mark_plain`):
+        // the general loop's expression below with b's values read as a's.
+        let k = p.mass[a] * (mu_a + mu_a);
+        let (d, e2) = (r0_a * r0_a, eta2(0.5 * (h_a + h_a)));
+        for (&b, &f) in entries {
+            let b = b as usize;
+            let (dx, dy) = pairs.sep_from(xa, b);
+            let r2 = dx * dx + dy * dy;
+            let s = k * (f * r2) / (d * (r2 + e2));
+            ax += s * (ua - p.u[b]);
+            ay += s * (va - p.v[b]);
+        }
+        return [ax, ay];
+    }
     for (k, (&b, &f)) in row.zip(entries) {
         let b = b as usize;
         if p.is_solid(b) {
