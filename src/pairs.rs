@@ -9,7 +9,7 @@
 //! bit for bit the values the kernel took, whatever has moved since.
 
 use crate::kernel;
-use crate::neighbours::{Domain, NeighbourList};
+use crate::neighbours::{Domain, MinImage, NeighbourList};
 use crate::particles::{Kind, Particles};
 use rayon::prelude::*;
 
@@ -26,12 +26,8 @@ pub struct Pairs {
     pub x: Vec<f64>,
     pub y: Vec<f64>,
     pub h: Vec<f64>,
-    /// The domain of the minimum image (set with `period` by [`Pairs::set_domain`]).
-    domain: Domain,
-    /// (L, L/2) per axis: the period and its half on a periodic axis, (0, ∞) on an open one.
-    period: [(f64, f64); 2],
-    /// Both axes open: x_ab is the plain difference (`sep_from`).
-    open: bool,
+    /// The minimum image of the domain (set by [`Pairs::set_domain`]).
+    img: MinImage,
     /// Rows of the fast path (`Pairs::mark_plain`); empty until marked for these entries.
     plain: Vec<bool>,
 }
@@ -53,7 +49,7 @@ impl Pairs {
             mine.extend_from_slice(&given[..n]);
         }
         self.set_domain(*domain);
-        let geo = Geometry { nl, x: &self.x, y: &self.y, h: &self.h, domain };
+        let geo = Geometry { nl, x: &self.x, y: &self.y, h: &self.h, img: self.img };
         geo.fill(0..n, &mut self.f, &mut self.w);
     }
 
@@ -91,17 +87,12 @@ impl Pairs {
 
     /// The domain of the minimum image.
     pub fn domain(&self) -> Domain {
-        self.domain
+        self.img.domain()
     }
 
     /// Sets the domain of the minimum image (and its per-axis constants).
     pub fn set_domain(&mut self, domain: Domain) {
-        self.domain = domain;
-        self.open = domain.periodic.iter().all(Option::is_none);
-        self.period = domain.periodic.map(|p| match p {
-            Some((lo, hi)) => (hi - lo, 0.5 * (hi - lo)),
-            None => (0.0, f64::INFINITY),
-        });
+        self.img = MinImage::new(domain);
     }
 
     /// x_ab = min-image(x_a − x_b) of the pair (a, b), as the entry was computed with.
@@ -120,33 +111,7 @@ impl Pairs {
     /// x_ab of the pair (a, b) given a's cached position `xa` (`Pairs::pos`): `sep(a, b)`.
     #[inline(always)]
     pub fn sep_from(&self, xa: (f64, f64), b: usize) -> (f64, f64) {
-        let d = (xa.0 - self.x[b], xa.1 - self.y[b]);
-        // On open axes `image` returns d itself (L/2 = ∞): the test is made
-        // once per domain instead of twice per axis and pair.
-        if self.open { d } else { (self.image(0, d.0), self.image(1, d.1)) }
-    }
-
-    /// `Domain::min_image` with the period's constants taken from the cache:
-    /// the same value bit for bit (the same comparisons and the same one
-    /// subtraction or addition), with the branch on the axis kind gone (an
-    /// open axis has L/2 = ∞, so neither comparison holds).
-    #[inline(always)]
-    fn image(&self, axis: usize, d: f64) -> f64 {
-        let (l, half) = self.period[axis];
-        if d >= half {
-            if d < 1.5 * l { d - l } else { self.far_image(axis, d) }
-        } else if d < -half {
-            if d > -1.5 * l { d + l } else { self.far_image(axis, d) }
-        } else {
-            d
-        }
-    }
-
-    /// More than 1.5 periods apart (not reached for positions inside the box).
-    #[cold]
-    #[inline(never)]
-    fn far_image(&self, axis: usize, d: f64) -> f64 {
-        self.domain.min_image(axis, d)
+        self.img.sep((xa.0 - self.x[b], xa.1 - self.y[b]))
     }
 
     /// r_ab² of the pair (a, b) (the value its kernel was evaluated at).
@@ -169,7 +134,7 @@ struct Geometry<'a> {
     x: &'a [f64],
     y: &'a [f64],
     h: &'a [f64],
-    domain: &'a Domain,
+    img: MinImage,
 }
 
 impl Geometry<'_> {
@@ -195,8 +160,7 @@ impl Geometry<'_> {
             let mut uniform = true;
             for (&b, fk) in idx.iter().zip(fr.iter_mut()) {
                 let b = b as usize;
-                let sx = self.domain.min_image(0, x[a] - x[b]);
-                let sy = self.domain.min_image(1, y[a] - y[b]);
+                let (sx, sy) = self.img.sep((x[a] - x[b], y[a] - y[b]));
                 *fk = sx * sx + sy * sy;
                 uniform &= (0.5 * (h[a] + h[b])).to_bits() == scales.h.to_bits();
             }

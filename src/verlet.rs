@@ -12,7 +12,7 @@
 //! thousands of steps, or until the next re-sort).
 
 use crate::neighbours::{
-    Domain, NeighbourError, NeighbourList, NeighbourSearch, is_pair, is_pair_within, uniform_threshold,
+    Domain, MinImage, NeighbourError, NeighbourList, NeighbourSearch, is_pair, is_pair_within, uniform_threshold,
 };
 use rayon::prelude::*;
 
@@ -109,6 +109,7 @@ impl VerletList {
         let n = x.len();
         let cand = &self.candidates;
         let rc2 = uniform_threshold(h, kappa);
+        let img = MinImage::new(*domain);
         out.offsets.clear();
         out.offsets.resize(n + 1, 0);
         self.chunks.resize_with(n.div_ceil(CHUNK_ROWS), Vec::new);
@@ -122,8 +123,8 @@ impl VerletList {
                     for &b in cand.neighbours(a) {
                         let j = b as usize;
                         let hit = match rc2 {
-                            Some(rc2) => is_pair_within(domain, rc2, (me.0, me.1), (x[j], y[j])),
-                            None => is_pair(domain, kappa, me, (x[j], y[j], h[j])),
+                            Some(rc2) => is_pair_within(&img, rc2, (me.0, me.1), (x[j], y[j])),
+                            None => is_pair(&img, kappa, me, (x[j], y[j], h[j])),
                         };
                         if hit {
                             buf.push(b);

@@ -70,6 +70,69 @@ impl Domain {
     }
 }
 
+/// [`Domain::min_image`] of both axes with each axis' constants worked out
+/// once: the same value bit for bit (the same comparisons and the same one
+/// subtraction or addition), without the match on the axis kind per call
+/// (an open axis has L/2 = ∞, so neither comparison holds) and, with both
+/// axes open, without any test per pair. What the pair loops use.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct MinImage {
+    domain: Domain,
+    /// (L, L/2) per axis: the period and its half on a periodic axis, (0, ∞) on an open one.
+    period: [(f64, f64); 2],
+    /// Both axes open: the separation is the plain difference.
+    open: bool,
+}
+
+impl Default for MinImage {
+    fn default() -> Self {
+        MinImage::new(Domain::default())
+    }
+}
+
+impl MinImage {
+    pub fn new(domain: Domain) -> Self {
+        MinImage {
+            domain,
+            open: domain.periodic.iter().all(Option::is_none),
+            period: domain.periodic.map(|p| match p {
+                Some((lo, hi)) => (hi - lo, 0.5 * (hi - lo)),
+                None => (0.0, f64::INFINITY),
+            }),
+        }
+    }
+
+    /// The domain the constants are of.
+    pub fn domain(&self) -> Domain {
+        self.domain
+    }
+
+    /// (min_image(0, d.0), min_image(1, d.1)).
+    #[inline(always)]
+    pub fn sep(&self, d: (f64, f64)) -> (f64, f64) {
+        if self.open { d } else { (self.axis(0, d.0), self.axis(1, d.1)) }
+    }
+
+    #[inline(always)]
+    fn axis(&self, axis: usize, d: f64) -> f64 {
+        let (l, half) = self.period[axis];
+        if d >= half {
+            if d < 1.5 * l { d - l } else { self.far(axis, d) }
+        } else if d < -half {
+            if d > -1.5 * l { d + l } else { self.far(axis, d) }
+        } else {
+            d
+        }
+    }
+
+    /// More than 1.5 periods apart (not reached for positions inside the box).
+    #[cold]
+    #[inline(never)]
+    fn far(&self, axis: usize, d: f64) -> f64 {
+        self.domain.min_image(axis, d)
+    }
+}
+
 /// Slow path of [`Domain::min_image`] for displacements of more than 1.5 periods.
 #[cold]
 fn min_image_far(d: f64, l: f64, half: f64) -> f64 {

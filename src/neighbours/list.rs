@@ -1,6 +1,6 @@
 //! The CSR neighbour list, the pair rule shared by the cell search and the brute force, and the brute force.
 
-use super::Domain;
+use super::{Domain, MinImage};
 
 /// Compressed (CSR) neighbour list: the neighbours of particle i are indices[offsets[i]..offsets[i+1]],
 /// excluding i itself, in ascending index order (so every loop over them is deterministic).
@@ -47,13 +47,12 @@ impl NeighbourList {
 /// evaluate exactly the same expression (`a` is the particle whose row is built).
 #[inline]
 pub(crate) fn is_pair(
-    domain: &Domain,
+    img: &MinImage,
     kappa: f64,
     (xa, ya, ha): (f64, f64, f64),
     (xb, yb, hb): (f64, f64, f64),
 ) -> bool {
-    let dx = domain.min_image(0, xa - xb);
-    let dy = domain.min_image(1, ya - yb);
+    let (dx, dy) = img.sep((xa - xb, ya - yb));
     let rc = kappa * (0.5 * ha + 0.5 * hb);
     if rc.is_nan() || rc <= 0.0 {
         return false;
@@ -84,9 +83,8 @@ pub(crate) fn uniform_threshold(h: &[f64], kappa: f64) -> Option<f64> {
 
 /// [`is_pair`] with the threshold of [`uniform_threshold`].
 #[inline]
-pub(crate) fn is_pair_within(domain: &Domain, rc2: f64, (xa, ya): (f64, f64), (xb, yb): (f64, f64)) -> bool {
-    let dx = domain.min_image(0, xa - xb);
-    let dy = domain.min_image(1, ya - yb);
+pub(crate) fn is_pair_within(img: &MinImage, rc2: f64, (xa, ya): (f64, f64), (xb, yb): (f64, f64)) -> bool {
+    let (dx, dy) = img.sep((xa - xb, ya - yb));
     dx * dx + dy * dy < rc2
 }
 
@@ -96,6 +94,7 @@ pub(crate) fn is_pair_within(domain: &Domain, rc2: f64, (xa, ya): (f64, f64), (x
 /// the two results are identical.
 pub fn brute_force(x: &[f64], y: &[f64], h: &[f64], kappa: f64, domain: &Domain) -> NeighbourList {
     let n = x.len();
+    let img = MinImage::new(*domain);
     assert!(y.len() == n && h.len() == n, "brute_force: x, y, h lengths differ");
     let mut out = NeighbourList { offsets: Vec::with_capacity(n + 1), indices: Vec::new() };
     out.offsets.push(0);
@@ -103,7 +102,7 @@ pub fn brute_force(x: &[f64], y: &[f64], h: &[f64], kappa: f64, domain: &Domain)
         let pa = (x[a], y[a], h[a]);
         for b in 0..n {
             let pb = (x[b], y[b], h[b]);
-            let hit = b != a && is_pair(domain, kappa, pa, pb);
+            let hit = b != a && is_pair(&img, kappa, pa, pb);
             if hit {
                 out.indices.push(b as u32);
             }

@@ -36,7 +36,7 @@ mod list;
 #[cfg(test)]
 mod tests;
 
-pub use domain::{Domain, NeighbourError};
+pub use domain::{Domain, MinImage, NeighbourError};
 pub use list::{NeighbourList, brute_force};
 pub(crate) use list::{is_pair, is_pair_within, uniform_threshold};
 
@@ -282,7 +282,7 @@ struct Gather<'a> {
     kappa: f64,
     /// `uniform_threshold`: one h for all.
     rc2: Option<f64>,
-    domain: Domain,
+    img: MinImage,
     grid: Grid,
     cell: &'a [u32],
     cell_start: &'a [u32],
@@ -326,13 +326,13 @@ impl Gather<'_> {
                     let cands = self.order[s..e].iter().zip(&self.sorted[s..e]);
                     if let Some(rc2) = self.rc2 {
                         for (&j, &(xb, yb, _)) in cands {
-                            let hit = j as usize != i && is_pair_within(&self.domain, rc2, (me.0, me.1), (xb, yb));
+                            let hit = j as usize != i && is_pair_within(&self.img, rc2, (me.0, me.1), (xb, yb));
                             out[m] = j;
                             m += usize::from(hit);
                         }
                     } else {
                         for (&j, &other) in cands {
-                            let hit = j as usize != i && is_pair(&self.domain, self.kappa, me, other);
+                            let hit = j as usize != i && is_pair(&self.img, self.kappa, me, other);
                             out[m] = j;
                             m += usize::from(hit);
                         }
@@ -416,7 +416,7 @@ impl NeighbourSearch {
             h,
             kappa,
             rc2: uniform_threshold(h, kappa),
-            domain: *domain,
+            img: MinImage::new(*domain),
             grid,
             cell: &self.cell,
             cell_start: &self.cell_start,

@@ -402,3 +402,38 @@ fn zero_smoothing_lengths_have_no_pairs() {
     assert_eq!(nl.offsets, vec![0, 0, 0, 0]);
     assert_eq!(csr(&nl), csr(&brute_force(&[0.0, 0.0, 1.0], &[0.0; 3], &[0.0; 3], 2.0, &OPEN)));
 }
+
+/// `MinImage::sep` is `Domain::min_image` of each axis bit for bit: inside
+/// the box, at ±L/2 and ±1.5 L, far beyond, and for non-finite values.
+#[test]
+fn min_image_constants_give_the_domain_s_values() {
+    let domains = [
+        Domain { periodic: [None, None] },
+        Domain { periodic: [Some((0.0, 1.0)), None] },
+        Domain { periodic: [Some((-0.3, 0.7)), Some((0.1, 2.35))] },
+    ];
+    let mut ds = vec![0.0, -0.0, 1e-300, f64::NAN, f64::INFINITY, f64::NEG_INFINITY];
+    for l in [1.0, 2.25] {
+        for k in [0.5, 1.5, 2.5, 7.0] {
+            for e in [-1e-12, 0.0, 1e-12] {
+                ds.push(k * l + e);
+                ds.push(-k * l + e);
+            }
+        }
+    }
+    let mut s = 3u64;
+    for _ in 0..2000 {
+        s = s.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+        ds.push(8.0 * ((s >> 11) as f64 / (1u64 << 53) as f64) - 4.0);
+    }
+    for d in domains {
+        let img = MinImage::new(d);
+        for &a in &ds {
+            for &b in &[0.0, a, -a, 0.3] {
+                let got = img.sep((a, b));
+                let want = (d.min_image(0, a), d.min_image(1, b));
+                assert_eq!((got.0.to_bits(), got.1.to_bits()), (want.0.to_bits(), want.1.to_bits()), "{d:?} {a} {b}");
+            }
+        }
+    }
+}
