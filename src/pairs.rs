@@ -49,7 +49,9 @@ impl Pairs {
             mine.extend_from_slice(&given[..n]);
         }
         self.set_domain(*domain);
-        let geo = Geometry { nl, x: &self.x, y: &self.y, h: &self.h, img: self.img };
+        // One h for every particle (checked once here): every pair has h_ab = h.
+        let one_h = self.h.first().is_some_and(|&h0| self.h.iter().all(|v| v.to_bits() == h0.to_bits()));
+        let geo = Geometry { nl, x: &self.x, y: &self.y, h: &self.h, img: self.img, one_h };
         geo.fill(0..n, &mut self.f, &mut self.w);
     }
 
@@ -135,6 +137,8 @@ struct Geometry<'a> {
     y: &'a [f64],
     h: &'a [f64],
     img: MinImage,
+    /// Every particle has the same h, so every row's pairs have h_ab = h_a.
+    one_h: bool,
 }
 
 impl Geometry<'_> {
@@ -157,12 +161,21 @@ impl Geometry<'_> {
             let idx = self.nl.neighbours(a);
             // Pass 1: r² into `f`, and whether every pair of the row has
             // this h_ab (one material: the usual case).
+            // With one h, 0.5 (h + h) = h exactly: no test per pair.
             let mut uniform = true;
-            for (&b, fk) in idx.iter().zip(fr.iter_mut()) {
-                let b = b as usize;
-                let (sx, sy) = self.img.sep((x[a] - x[b], y[a] - y[b]));
-                *fk = sx * sx + sy * sy;
-                uniform &= (0.5 * (h[a] + h[b])).to_bits() == scales.h.to_bits();
+            if self.one_h {
+                for (&b, fk) in idx.iter().zip(fr.iter_mut()) {
+                    let b = b as usize;
+                    let (sx, sy) = self.img.sep((x[a] - x[b], y[a] - y[b]));
+                    *fk = sx * sx + sy * sy;
+                }
+            } else {
+                for (&b, fk) in idx.iter().zip(fr.iter_mut()) {
+                    let b = b as usize;
+                    let (sx, sy) = self.img.sep((x[a] - x[b], y[a] - y[b]));
+                    *fk = sx * sx + sy * sy;
+                    uniform &= (0.5 * (h[a] + h[b])).to_bits() == scales.h.to_bits();
+                }
             }
             if uniform {
                 // Pass 2, branch-free over contiguous arrays, so that the
