@@ -57,6 +57,10 @@ fn compare_passes(sim: &Simulation) -> (usize, usize) {
         gather(nl, &mut grad, |a, row| {
             pressure_gradient::pressure_velocity(&c, None, (&p.mass, &pr2), (&p.p, &p.rho), 1e-3, a, row)
         });
+        let mut diff = vec![[0.0; 2]; n];
+        gather(nl, &mut diff, |a, row| {
+            pressure_gradient::pressure_velocity_difference(&c, &p.mass, &p.p, &p.rho, 1e-3, a, row)
+        });
         let mut scalar = vec![[0.0; 2]; n];
         gather(nl, &mut scalar, |a, row| {
             [
@@ -75,7 +79,7 @@ fn compare_passes(sim: &Simulation) -> (usize, usize) {
             poisson::coefficients(&c, true, 0.5, &p.mass, &p.rho, a, row, out)
         });
         let coeff: Vec<u64> = coeff.iter().map(|v| v.to_bits()).collect();
-        (bits(&acc), bits(&grad), bits(&scalar), bits(&shifts), coeff)
+        (bits(&acc), bits(&grad), bits(&scalar), bits(&shifts), coeff, bits(&diff))
     };
     let (fast, slow) = (run(&marked), run(&general));
     assert!(fast.0 == slow.0, "viscous acceleration differs");
@@ -83,6 +87,7 @@ fn compare_passes(sim: &Simulation) -> (usize, usize) {
     assert!(fast.2 == slow.2, "density rate or diffusion differs");
     assert!(fast.3 == slow.3, "shift differs");
     assert!(fast.4 == slow.4, "PPE coefficients differ");
+    assert!(fast.5 == slow.5, "pressure velocity (difference form) differs");
     (plain, others)
 }
 

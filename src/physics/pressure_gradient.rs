@@ -123,9 +123,11 @@ pub fn pressure_velocity_difference(
     let pa = pressure[a];
     let (mut sx, mut sy) = (0.0, 0.0);
     let xa = c.pairs.pos(a);
+    // Every neighbour of a plain row interacts with it (`Pairs::mark_plain`).
+    let plain = c.pairs.is_plain(a);
     for k in row {
         let b = c.nl.indices[k] as usize;
-        if !super::interacts(p, a, b) {
+        if !plain && !super::interacts(p, a, b) {
             continue;
         }
         let f = mass[b] / rho_t[b] * (pressure[b] - pa) * c.pairs.f[k];
