@@ -91,9 +91,9 @@ fn cfd2_drag_and_lift_within_5_percent() {
 /// CFD2 at Δx = 2.5 mm (`cases/turek_hron_cfd2_fine.toml`, D/Δx = 40; its
 /// header has the run and the figures): the same test as above, over every
 /// step of its last 0.5 s (4.5–5 s; ≈ 3 h on 2 cores). Expected to fail on
-/// the lift: `sphfsi run` of this case, stopped at 4.03 s (session 26),
-/// gave over 3.5–4 s a drag of 138.77 N/m (+1.52 %) and a lift of
-/// 11.52 N/m (+9.4 %).
+/// the lift: `sphfsi run` of this case to 5 s (sessions 26–27) gave over
+/// 4.5–5 s a drag of 138.80 N/m (+1.53 %) and a lift of 12.17 N/m
+/// (+15.6 %).
 #[test]
 #[ignore]
 fn cfd2_fine_drag_and_lift_within_5_percent() {
