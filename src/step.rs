@@ -84,6 +84,8 @@ pub struct Scratch {
     dirichlet: Vec<bool>,
     /// Coupled solids: on a traction-free face (P = 0 rows).
     free: Vec<bool>,
+    /// The dry walls of `free_surface::mark`.
+    dry: Vec<bool>,
     u_hat: Vec<[f64; 2]>,
     shift: Vec<[f64; 4]>,
     /// Total-Lagrangian solids: B, F, the first Piola–Kirchhoff and the Cauchy stress.
@@ -495,7 +497,7 @@ impl Stepper {
             let _g = tracing::info_span!("free_surface").entered();
             s.free.resize(n, false);
             let c = Ctx { p, nl: &self.nl, pairs: &self.pairs };
-            free_surface::mark(&c, coupled, fluid_surface, g_now, &mut s.free);
+            free_surface::mark(&c, coupled, fluid_surface, g_now, &mut s.dry, &mut s.free);
         }
         {
             let _g = tracing::info_span!("continuity").entered();

@@ -7,7 +7,9 @@ mod common;
 
 use sphfsi::pairs::{Pairs, gather};
 use sphfsi::particles::Kind;
-use sphfsi::physics::{Ctx, continuity, density_diffusion, poisson, pressure_gradient, shifting, viscous};
+use sphfsi::physics::{
+    Ctx, continuity, density_diffusion, free_surface, poisson, pressure_gradient, shifting, viscous,
+};
 use sphfsi::sim::Simulation;
 
 fn bits<const N: usize>(v: &[[f64; N]]) -> Vec<[u64; N]> {
@@ -61,6 +63,9 @@ fn compare_passes(sim: &Simulation) -> (usize, usize) {
         gather(nl, &mut diff, |a, row| {
             pressure_gradient::pressure_velocity_difference(&c, &p.mass, &p.p, &p.rho, 1e-3, a, row)
         });
+        let none = vec![false; n];
+        let mut theta = vec![[0.0; 1]; n];
+        gather(nl, &mut theta, |a, row| [free_surface::volume_fraction_ratio(&c, 0.7, &none, a, row)]);
         let mut scalar = vec![[0.0; 2]; n];
         gather(nl, &mut scalar, |a, row| {
             [
@@ -79,7 +84,7 @@ fn compare_passes(sim: &Simulation) -> (usize, usize) {
             poisson::coefficients(&c, true, 0.5, &p.mass, &p.rho, a, row, out)
         });
         let coeff: Vec<u64> = coeff.iter().map(|v| v.to_bits()).collect();
-        (bits(&acc), bits(&grad), bits(&scalar), bits(&shifts), coeff, bits(&diff))
+        (bits(&acc), bits(&grad), bits(&scalar), bits(&shifts), coeff, bits(&diff), bits(&theta))
     };
     let (fast, slow) = (run(&marked), run(&general));
     assert!(fast.0 == slow.0, "viscous acceleration differs");
@@ -88,6 +93,7 @@ fn compare_passes(sim: &Simulation) -> (usize, usize) {
     assert!(fast.3 == slow.3, "shift differs");
     assert!(fast.4 == slow.4, "PPE coefficients differ");
     assert!(fast.5 == slow.5, "pressure velocity (difference form) differs");
+    assert!(fast.6 == slow.6, "volume fraction differs");
     (plain, others)
 }
 

@@ -18,6 +18,8 @@
 
 use super::{Ctx, interacts};
 use crate::kernel;
+use crate::pairs::gather;
+use rayon::prelude::*;
 
 /// Below this fraction of θ0 a coupled solid particle is on a traction-free face.
 /// Without Dirichlet rows there the pressure on the outer face of the seed's
@@ -34,6 +36,14 @@ pub const FLUID_FRACTION: f64 = 0.9;
 pub fn volume_fraction_ratio(c: &Ctx, theta0: f64, skip: &[bool], a: usize, row: std::ops::Range<usize>) -> f64 {
     let p = c.p;
     let mut s = p.mass[a] / p.rho0[a] * kernel::w(0.0, p.h[a]);
+    if c.pairs.is_plain(a) {
+        // Every neighbour is fluid of a's m/ρ0 (`Pairs::mark_plain`): no wall to skip.
+        let vol = p.mass[a] / p.rho0[a];
+        for &w in &c.pairs.w[row] {
+            s += vol * w;
+        }
+        return s / theta0;
+    }
     for k in row {
         let b = c.nl.indices[k] as usize;
         if interacts(p, a, b) && !(skip[b] && p.kind[b] == crate::particles::Kind::Wall as u32) {
@@ -43,42 +53,51 @@ pub fn volume_fraction_ratio(c: &Ctx, theta0: f64, skip: &[bool], a: usize, row:
     s / theta0
 }
 
+/// Rows per task of [`mark`] (fixed: the split never depends on the thread count).
+const MARK_ROWS: usize = 256;
+
 /// Marks the Dirichlet rows P = 0 of free surfaces in `free`: with a fluid
-/// free surface (threshold `fluid`), first the dry walls ([`dry_wall`]),
-/// then the fluid particles whose θ/θ0, dry walls left out, is below the
-/// threshold (a wall above the surface fills the support of the surface's
-/// corner particle as the fluid would: counted, it kept that particle off
-/// the surface, and the corner fell at half the hydrostatic gradient); with
-/// coupled solids, their faces to void ([`SOLID_FRACTION`]).
-pub fn mark(c: &Ctx, coupled: bool, fluid: Option<f64>, g: [f64; 2], free: &mut [bool]) {
+/// free surface (threshold `fluid`), first the dry walls ([`dry_wall`], into
+/// `dry`), then the fluid particles whose θ/θ0, dry walls left out, is below
+/// the threshold (a wall above the surface fills the support of the
+/// surface's corner particle as the fluid would: counted, it kept that
+/// particle off the surface, and the corner fell at half the hydrostatic
+/// gradient); with coupled solids, their faces to void ([`SOLID_FRACTION`]).
+/// A row's θ reads no mark but the dry walls', so the rows are marked in
+/// parallel, each from the same values as in any order.
+pub fn mark(c: &Ctx, coupled: bool, fluid: Option<f64>, g: [f64; 2], dry: &mut Vec<bool>, free: &mut [bool]) {
     let p = c.p;
     let nl = c.nl;
-    let row = |i: usize| nl.offsets[i] as usize..nl.offsets[i + 1] as usize;
-    free.fill(false);
+    let wall = crate::particles::Kind::Wall as u32;
+    dry.clear();
+    dry.resize(free.len(), false);
     if fluid.is_some() {
-        for (i, f) in free.iter_mut().enumerate() {
-            if p.kind[i] == crate::particles::Kind::Wall as u32 {
-                *f = dry_wall(c, g, i, row(i));
+        gather(nl, dry, |i, row| p.kind[i] == wall && dry_wall(c, g, i, row));
+    }
+    let dry = &dry[..];
+    free.par_chunks_mut(MARK_ROWS).enumerate().for_each(|(blk, out)| {
+        // θ0 of the last (spacing, h) met in this block.
+        let mut theta0 = (f64::NAN, f64::NAN, 1.0);
+        for (i, f) in (blk * MARK_ROWS..).zip(out.iter_mut()) {
+            let threshold = if p.kind[i] == wall {
+                *f = dry[i];
+                continue;
+            } else if coupled && p.is_solid(i) && p.fixed[i] == 0 {
+                SOLID_FRACTION
+            } else if let (Some(f), true) = (fluid, p.is_fluid(i)) {
+                f
+            } else {
+                *f = false;
+                continue;
+            };
+            let sdx = (p.mass[i] / p.rho0[i]).sqrt();
+            if (sdx, p.h[i]) != (theta0.0, theta0.1) {
+                theta0 = (sdx, p.h[i], super::density_relaxation::lattice_volume_fraction(sdx, p.h[i]));
             }
+            let row = nl.offsets[i] as usize..nl.offsets[i + 1] as usize;
+            *f = volume_fraction_ratio(c, theta0.2, dry, i, row) < threshold;
         }
-    }
-    let mut theta0 = (f64::NAN, f64::NAN, 1.0);
-    for i in 0..p.len() {
-        let threshold = if coupled && p.is_solid(i) && p.fixed[i] == 0 {
-            SOLID_FRACTION
-        } else if let (Some(f), true) = (fluid, p.is_fluid(i)) {
-            f
-        } else {
-            continue;
-        };
-        let sdx = (p.mass[i] / p.rho0[i]).sqrt();
-        if (sdx, p.h[i]) != (theta0.0, theta0.1) {
-            theta0 = (sdx, p.h[i], super::density_relaxation::lattice_volume_fraction(sdx, p.h[i]));
-        }
-        // `free` holds the dry walls, and the fluid and solids marked so far, which θ counts.
-        let ratio = volume_fraction_ratio(c, theta0.2, free, i, row(i));
-        free[i] = ratio < threshold;
-    }
+    });
 }
 
 /// Whether wall particle `w` is dry: above every liquid particle in its
