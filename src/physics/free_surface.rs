@@ -35,10 +35,10 @@ pub const FLUID_FRACTION: f64 = 0.9;
 /// flat surface's first row.
 pub fn volume_fraction_ratio(c: &Ctx, theta0: f64, skip: &[bool], a: usize, row: std::ops::Range<usize>) -> f64 {
     let p = c.p;
-    let mut s = p.mass[a] / p.rho0[a] * kernel::w(0.0, p.h[a]);
+    let vol = p.mass[a] / p.rho0[a];
+    let mut s = vol * kernel::w(0.0, p.h[a]);
     if c.pairs.is_plain(a) {
         // Every neighbour is fluid of a's m/ρ0 (`Pairs::mark_plain`): no wall to skip.
-        let vol = p.mass[a] / p.rho0[a];
         for &w in &c.pairs.w[row] {
             s += vol * w;
         }
