@@ -114,23 +114,37 @@ impl Axis {
     }
 
     /// The distinct cells within `reach` cells of `c`, as at most two
-    /// inclusive runs (ascending; a periodic axis wraps).
+    /// inclusive runs (ascending; a periodic axis wraps), each with whether
+    /// it is *direct*: its cells lie within `reach` of `c` without wrapping
+    /// around a period, on an axis where that keeps every separation inside
+    /// the minimum image's half period (`Axis::direct_ok`).
     #[inline]
-    fn around(&self, c: u32) -> ([(u32, u32); 2], usize) {
+    fn around(&self, c: u32) -> ([(u32, u32, bool); 2], usize) {
         let (n, r) = (self.cells, self.reach);
         if self.periodic {
+            let ok = self.direct_ok();
             if n < 2 * r + 1 {
-                ([(0, n - 1), (0, 0)], 1)
+                ([(0, n - 1, false), (0, 0, false)], 1)
             } else if c < r {
-                ([(0, c + r), (n - (r - c), n - 1)], 2)
+                ([(0, c + r, ok), (n - (r - c), n - 1, false)], 2)
             } else if c + r > n - 1 {
-                ([(0, c + r - n), (c - r, n - 1)], 2)
+                ([(0, c + r - n, false), (c - r, n - 1, ok)], 2)
             } else {
-                ([(c - r, c + r), (0, 0)], 1)
+                ([(c - r, c + r, ok), (0, 0, false)], 1)
             }
         } else {
-            ([(c.saturating_sub(r), (c + r).min(n - 1)), (0, 0)], 1)
+            ([(c.saturating_sub(r), (c + r).min(n - 1), true), (0, 0, false)], 1)
         }
+    }
+
+    /// On a periodic axis, whether two particles at most `reach` cells apart
+    /// (without wrapping) are always nearer than half the period, so that the
+    /// minimum image leaves their separation as it is: they are less than
+    /// reach + 1 cells apart, and with at least 4 (reach + 1) cells that is
+    /// at most a quarter of the period (a margin far beyond rounding).
+    #[inline]
+    fn direct_ok(&self) -> bool {
+        self.cells >= 4 * (self.reach + 1)
     }
 }
 
@@ -264,8 +278,9 @@ pub struct NeighbourSearch {
     cell_start: Vec<u32>,
     /// Particle indices sorted by cell, ascending within a cell.
     order: Vec<u32>,
-    /// Particle data in `order` (for memory locality of the gather).
-    sorted: Vec<(f64, f64, f64)>,
+    /// x, y and h in `order` (for memory locality of the gather; separate
+    /// arrays, so that the test of a block of candidates vectorises).
+    sorted: [Vec<f64>; 3],
     /// Morton radix sort buffers.
     keys: Vec<u64>,
     keys_tmp: Vec<u64>,
@@ -287,7 +302,7 @@ struct Gather<'a> {
     cell: &'a [u32],
     cell_start: &'a [u32],
     order: &'a [u32],
-    sorted: &'a [(f64, f64, f64)],
+    sorted: [&'a [f64]; 3],
 }
 
 impl Gather<'_> {
@@ -306,9 +321,9 @@ impl Gather<'_> {
         let (cols, ncols) = self.grid.ax.around(cx);
         // Room for every candidate at once, then one truncation.
         let mut room = 0;
-        for &(r0, r1) in &rows[..nrows] {
+        for &(r0, r1, _) in &rows[..nrows] {
             for r in r0..=r1 {
-                for &(c0, c1) in &cols[..ncols] {
+                for &(c0, c1, _) in &cols[..ncols] {
                     room += (self.cell_start[(r * nx + c1) as usize + 1] - self.cell_start[(r * nx + c0) as usize])
                         as usize;
                 }
@@ -318,23 +333,33 @@ impl Gather<'_> {
         buf.resize(start + room, 0);
         let out = &mut buf[start..];
         let mut m = 0;
-        for &(r0, r1) in &rows[..nrows] {
+        let [xs, ys, hs] = self.sorted;
+        for &(r0, r1, row_direct) in &rows[..nrows] {
             for r in r0..=r1 {
-                for &(c0, c1) in &cols[..ncols] {
+                for &(c0, c1, col_direct) in &cols[..ncols] {
                     let s = self.cell_start[(r * nx + c0) as usize] as usize;
                     let e = self.cell_start[(r * nx + c1) as usize + 1] as usize;
-                    let cands = self.order[s..e].iter().zip(&self.sorted[s..e]);
-                    if let Some(rc2) = self.rc2 {
-                        for (&j, &(xb, yb, _)) in cands {
-                            let hit = j as usize != i && is_pair_within(&self.img, rc2, (me.0, me.1), (xb, yb));
-                            out[m] = j;
-                            m += usize::from(hit);
+                    let order = &self.order[s..e];
+                    match self.rc2 {
+                        // The minimum image leaves these separations as they
+                        // are (`Axis::around`): the test is the plain one.
+                        Some(rc2) if row_direct && col_direct => {
+                            m = direct_block(i as u32, (me.0, me.1), rc2, order, (&xs[s..e], &ys[s..e]), out, m);
                         }
-                    } else {
-                        for (&j, &other) in cands {
-                            let hit = j as usize != i && is_pair(&self.img, self.kappa, me, other);
-                            out[m] = j;
-                            m += usize::from(hit);
+                        Some(rc2) => {
+                            for ((&j, &xb), &yb) in order.iter().zip(&xs[s..e]).zip(&ys[s..e]) {
+                                let hit = j as usize != i && is_pair_within(&self.img, rc2, (me.0, me.1), (xb, yb));
+                                out[m] = j;
+                                m += usize::from(hit);
+                            }
+                        }
+                        None => {
+                            let cands = order.iter().zip(&xs[s..e]).zip(&ys[s..e]).zip(&hs[s..e]);
+                            for (((&j, &xb), &yb), &hb) in cands {
+                                let hit = j as usize != i && is_pair(&self.img, self.kappa, me, (xb, yb, hb));
+                                out[m] = j;
+                                m += usize::from(hit);
+                            }
                         }
                     }
                 }
@@ -353,6 +378,40 @@ impl Gather<'_> {
             *c = (buf.len() - start) as u32;
         }
     }
+}
+
+/// Candidates per block of [`direct_block`]'s mask.
+const MASK_BLOCK: usize = 64;
+
+/// The pair test of [`is_pair_within`] for candidates whose minimum image is
+/// their plain separation, written to `out` from `m` on as [`Gather::append`]
+/// does (each candidate written, the end moved on for a hit); returns the new
+/// end. The tests of a block go into a mask first, in a loop without a
+/// dependence between candidates, which the compiler vectorises; the
+/// compaction then reads the mask. The same expression as `is_pair_within`'s
+/// (`sep` returns the difference itself here), so the same pairs.
+#[inline]
+fn direct_block(
+    i: u32,
+    (xa, ya): (f64, f64),
+    rc2: f64,
+    order: &[u32],
+    (xs, ys): (&[f64], &[f64]),
+    out: &mut [u32],
+    mut m: usize,
+) -> usize {
+    let mut mask = [false; MASK_BLOCK];
+    for ((o, xs), ys) in order.chunks(MASK_BLOCK).zip(xs.chunks(MASK_BLOCK)).zip(ys.chunks(MASK_BLOCK)) {
+        for (((h, &j), &xb), &yb) in mask.iter_mut().zip(o).zip(xs).zip(ys) {
+            let (dx, dy) = (xa - xb, ya - yb);
+            *h = (dx * dx + dy * dy < rc2) & (j != i);
+        }
+        for (&j, &h) in o.iter().zip(&mask) {
+            out[m] = j;
+            m += usize::from(h);
+        }
+    }
+    m
 }
 
 impl NeighbourSearch {
@@ -421,7 +480,7 @@ impl NeighbourSearch {
             cell: &self.cell,
             cell_start: &self.cell_start,
             order: &self.order,
-            sorted: &self.sorted,
+            sorted: [&self.sorted[0], &self.sorted[1], &self.sorted[2]],
         };
         // One gather per particle, into per-chunk buffers (fixed chunks of rows,
         // so the result does not depend on the scheduling), a wave of chunks at
@@ -474,12 +533,11 @@ impl NeighbourSearch {
             self.cell_start[c] -= 1;
             self.order[self.cell_start[c] as usize] = i as u32;
         }
-        self.sorted.resize(n, (0.0, 0.0, 0.0));
         let order = &self.order;
-        self.sorted.par_iter_mut().zip(order.par_iter()).for_each(|(s, &j)| {
-            let j = j as usize;
-            *s = (x[j], y[j], h[j]);
-        });
+        for (s, v) in self.sorted.iter_mut().zip([x, y, h]) {
+            s.resize(n, 0.0);
+            s.par_iter_mut().zip(order.par_iter()).for_each(|(s, &j)| *s = v[j as usize]);
+        }
     }
 
     /// Permutation that sorts particles by cell in Morton (Z) order of the cell coordinates, stable within a cell
