@@ -30,6 +30,10 @@ pub struct Pairs {
     img: MinImage,
     /// Rows of the fast path (`Pairs::mark_plain`); empty until marked for these entries.
     plain: Vec<bool>,
+    /// Rows whose every separation is the plain difference x_a − x_b, which
+    /// the minimum image leaves as it is (set by [`Pairs::compute`]; far
+    /// from a periodic seam, or with no periodic axis, every row).
+    direct: Vec<bool>,
 }
 
 impl Pairs {
@@ -52,7 +56,9 @@ impl Pairs {
         // One h for every particle (checked once here): every pair has h_ab = h.
         let one_h = self.h.first().is_some_and(|&h0| self.h.iter().all(|v| v.to_bits() == h0.to_bits()));
         let geo = Geometry { nl, x: &self.x, y: &self.y, h: &self.h, img: self.img, one_h };
-        geo.fill(0..n, &mut self.f, &mut self.w);
+        self.direct.clear();
+        self.direct.resize(n, false);
+        geo.fill(0..n, &mut self.f, &mut self.w, &mut self.direct);
     }
 
     /// Marks the rows whose particle and every neighbour are fluid
@@ -85,6 +91,28 @@ impl Pairs {
     #[inline]
     pub fn is_plain(&self, a: usize) -> bool {
         self.plain.get(a).copied().unwrap_or(false)
+    }
+
+    /// Whether every separation of row `a` is the plain difference
+    /// (`Pairs::sep_in::<true>` is then `Pairs::sep_from` bit for bit).
+    #[inline]
+    pub fn is_direct(&self, a: usize) -> bool {
+        self.direct.get(a).copied().unwrap_or(false)
+    }
+
+    /// Unmarks every row as direct, so that every pass takes the minimum
+    /// image per pair (for comparisons: `tests/plain_rows.rs`).
+    pub fn clear_direct(&mut self) {
+        self.direct.fill(false);
+    }
+
+    /// x_ab given a's cached position `xa`: with `DIRECT` the plain
+    /// difference, which is [`Pairs::sep_from`] for the pairs of a row marked
+    /// [`Pairs::is_direct`] (the minimum image's tests skipped), otherwise
+    /// `sep_from` itself. For loops over a row, instantiated once per kind of row.
+    #[inline(always)]
+    pub fn sep_in<const DIRECT: bool>(&self, xa: (f64, f64), b: usize) -> (f64, f64) {
+        if DIRECT { (xa.0 - self.x[b], xa.1 - self.y[b]) } else { self.sep_from(xa, b) }
     }
 
     /// The domain of the minimum image.
@@ -142,16 +170,19 @@ struct Geometry<'a> {
 }
 
 impl Geometry<'_> {
-    /// F and W of the entries of `rows`; `f`, `w` hold exactly those entries.
-    fn fill(&self, rows: std::ops::Range<usize>, f: &mut [f64], w: &mut [f64]) {
+    /// F and W of the entries of `rows`, and whether each row is direct
+    /// (`Pairs::is_direct`); `f`, `w` hold exactly those entries, `direct` those rows.
+    fn fill(&self, rows: std::ops::Range<usize>, f: &mut [f64], w: &mut [f64], direct: &mut [bool]) {
         if rows.len() > CHUNK_ROWS {
             let mid = rows.start + rows.len() / 2;
             let cut = (self.nl.offsets[mid] - self.nl.offsets[rows.start]) as usize;
             let (f0, f1) = f.split_at_mut(cut);
             let (w0, w1) = w.split_at_mut(cut);
-            rayon::join(|| self.fill(rows.start..mid, f0, w0), || self.fill(mid..rows.end, f1, w1));
+            let (d0, d1) = direct.split_at_mut(mid - rows.start);
+            rayon::join(|| self.fill(rows.start..mid, f0, w0, d0), || self.fill(mid..rows.end, f1, w1, d1));
             return;
         }
+        let first = rows.start;
         let base = self.nl.offsets[rows.start] as usize;
         let (x, y, h) = (self.x, self.y, self.h);
         for a in rows {
@@ -159,24 +190,36 @@ impl Geometry<'_> {
             let r = self.nl.offsets[a] as usize - base..self.nl.offsets[a + 1] as usize - base;
             let (fr, wr) = (&mut f[r.clone()], &mut w[r]);
             let idx = self.nl.neighbours(a);
-            // Pass 1: r² into `f`, and whether every pair of the row has
-            // this h_ab (one material: the usual case).
-            // With one h, 0.5 (h + h) = h exactly: no test per pair.
+            // Pass 1: r² into `f`, whether the row is direct (every
+            // difference lies where the minimum image returns it as it is,
+            // `MinImage::halves`), and whether every pair of the row has
+            // this h_ab (one material: the usual case). Direct is taken as
+            // the rule: r² from the plain differences in a loop without
+            // branches, redone with the minimum image for a row that
+            // reaches across a seam.
+            let (hx, hy) = self.img.halves();
             let mut uniform = true;
-            if self.one_h {
+            let mut same = true;
+            for (&b, fk) in idx.iter().zip(fr.iter_mut()) {
+                let b = b as usize;
+                let d = (x[a] - x[b], y[a] - y[b]);
+                *fk = d.0 * d.0 + d.1 * d.1;
+                same &= (d.0 >= -hx) & (d.0 < hx) & (d.1 >= -hy) & (d.1 < hy);
+            }
+            if !same {
                 for (&b, fk) in idx.iter().zip(fr.iter_mut()) {
                     let b = b as usize;
                     let (sx, sy) = self.img.sep((x[a] - x[b], y[a] - y[b]));
                     *fk = sx * sx + sy * sy;
-                }
-            } else {
-                for (&b, fk) in idx.iter().zip(fr.iter_mut()) {
-                    let b = b as usize;
-                    let (sx, sy) = self.img.sep((x[a] - x[b], y[a] - y[b]));
-                    *fk = sx * sx + sy * sy;
-                    uniform &= (0.5 * (h[a] + h[b])).to_bits() == scales.h.to_bits();
                 }
             }
+            if !self.one_h {
+                // With one h, 0.5 (h + h) = h exactly: no test per pair.
+                for &b in idx {
+                    uniform &= (0.5 * (h[a] + h[b as usize])).to_bits() == scales.h.to_bits();
+                }
+            }
+            direct[a - first] = same;
             if uniform {
                 // Pass 2, branch-free over contiguous arrays, so that the
                 // compiler vectorises it (sqrtpd, divpd): the same IEEE

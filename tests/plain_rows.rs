@@ -1,7 +1,9 @@
 //! The fast path of plain rows (`Pairs::mark_plain`: a fluid particle whose
 //! neighbours are all fluid of one material) gives bit for bit what the
 //! general loop of each pass gives, on cases with walls, buffers and
-//! periodic axes, and marks the rows it should.
+//! periodic axes, and marks the rows it should. The same for direct rows
+//! (`Pairs::is_direct`: no pair across a periodic seam), whose passes take
+//! the plain difference for the minimum image.
 
 mod common;
 
@@ -16,7 +18,8 @@ fn bits<const N: usize>(v: &[[f64; N]]) -> Vec<[u64; N]> {
     v.iter().map(|a| a.map(f64::to_bits)).collect()
 }
 
-/// Runs every pass with the marks and without; returns the plain and the other fluid rows.
+/// Runs every pass with the marks (plain and direct), with the direct marks
+/// alone, and without either; returns the plain and the other fluid rows.
 fn compare_passes(sim: &Simulation) -> (usize, usize) {
     let p = &sim.particles;
     let nl = sim.stepper.neighbour_list();
@@ -24,9 +27,21 @@ fn compare_passes(sim: &Simulation) -> (usize, usize) {
     let mut marked = Pairs::default();
     marked.compute(nl, &p.x, &p.y, &p.h, &domain);
     marked.mark_plain(nl, p);
-    let mut general = Pairs::default();
-    general.compute(nl, &p.x, &p.y, &p.h, &domain);
+    let mut direct = Pairs::default();
+    direct.compute(nl, &p.x, &p.y, &p.h, &domain);
+    let mut general = direct.clone();
+    general.clear_direct();
     let n = p.len();
+    let img = sphfsi::neighbours::MinImage::new(domain);
+    for a in 0..n {
+        // Direct exactly when no separation of the row is changed by the minimum image.
+        let plain_differences = nl.neighbours(a).iter().all(|&b| {
+            let d = (p.x[a] - p.x[b as usize], p.y[a] - p.y[b as usize]);
+            img.sep(d) == d
+        });
+        assert_eq!(direct.is_direct(a), plain_differences, "row {a}");
+        assert!(!general.is_direct(a));
+    }
     let plain = (0..n).filter(|&a| marked.is_plain(a)).count();
     let others = (0..n).filter(|&a| p.is_fluid(a) && !marked.is_plain(a)).count();
     for a in 0..n {
@@ -86,14 +101,16 @@ fn compare_passes(sim: &Simulation) -> (usize, usize) {
         let coeff: Vec<u64> = coeff.iter().map(|v| v.to_bits()).collect();
         (bits(&acc), bits(&grad), bits(&scalar), bits(&shifts), coeff, bits(&diff), bits(&theta))
     };
-    let (fast, slow) = (run(&marked), run(&general));
-    assert!(fast.0 == slow.0, "viscous acceleration differs");
-    assert!(fast.1 == slow.1, "pressure velocity differs");
-    assert!(fast.2 == slow.2, "density rate or diffusion differs");
-    assert!(fast.3 == slow.3, "shift differs");
-    assert!(fast.4 == slow.4, "PPE coefficients differ");
-    assert!(fast.5 == slow.5, "pressure velocity (difference form) differs");
-    assert!(fast.6 == slow.6, "volume fraction differs");
+    let slow = run(&general);
+    for (fast, marks) in [(run(&marked), "plain and direct"), (run(&direct), "direct")] {
+        assert!(fast.0 == slow.0, "viscous acceleration differs ({marks})");
+        assert!(fast.1 == slow.1, "pressure velocity differs ({marks})");
+        assert!(fast.2 == slow.2, "density rate or diffusion differs ({marks})");
+        assert!(fast.3 == slow.3, "shift differs ({marks})");
+        assert!(fast.4 == slow.4, "PPE coefficients differ ({marks})");
+        assert!(fast.5 == slow.5, "pressure velocity (difference form) differs ({marks})");
+        assert!(fast.6 == slow.6, "volume fraction differs ({marks})");
+    }
     (plain, others)
 }
 
@@ -128,6 +145,13 @@ fn every_row_of_one_periodic_fluid_is_plain() {
     let sim = stepped("cases/taylor_green.toml", 3);
     let (plain, others) = compare_passes(&sim);
     assert_eq!((plain, others), (sim.particles.len(), 0));
+    // Periodic on both axes: the rows by the seams are not direct, the others are.
+    let nl = sim.stepper.neighbour_list();
+    let p = &sim.particles;
+    let mut pairs = Pairs::default();
+    pairs.compute(nl, &p.x, &p.y, &p.h, &sim.stepper.settings.domain);
+    let direct = (0..p.len()).filter(|&a| pairs.is_direct(a)).count();
+    assert!(direct > p.len() / 2 && direct < p.len(), "{direct} of {} rows direct", p.len());
 }
 
 #[test]

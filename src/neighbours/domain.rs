@@ -107,6 +107,13 @@ impl MinImage {
         self.domain
     }
 
+    /// L/2 per axis (∞ on an open axis): `sep` returns a difference d as it
+    /// is exactly when −L/2 ≤ d < L/2 on both axes.
+    #[inline]
+    pub fn halves(&self) -> (f64, f64) {
+        (self.period[0].1, self.period[1].1)
+    }
+
     /// (min_image(0, d.0), min_image(1, d.1)).
     #[inline(always)]
     pub fn sep(&self, d: (f64, f64)) -> (f64, f64) {

@@ -35,17 +35,12 @@ pub fn density_rate(
     let p = c.p;
     let mut s = 0.0;
     let (xa, ua, va) = (c.pairs.pos(a), u[a], v[a]);
-    let entries = c.nl.indices[row.clone()].iter().zip(&c.pairs.f[row]);
     if c.pairs.is_plain(a) {
         // Every neighbour of a plain row interacts with it (`Pairs::mark_plain`).
-        for (&b, &f) in entries {
-            let b = b as usize;
-            let (dx, dy) = c.pairs.sep_from(xa, b);
-            let div = (ua - u[b]) * dx * f + (va - v[b]) * dy * f;
-            s += vol[b] * div;
-        }
-        return rho[a] * s;
+        let sum = if c.pairs.is_direct(a) { plain_sum::<true> } else { plain_sum::<false> };
+        return rho[a] * sum(c, vol, (u, v), a, row);
     }
+    let entries = c.nl.indices[row.clone()].iter().zip(&c.pairs.f[row]);
     for (&b, &f) in entries {
         let b = b as usize;
         if !super::interacts(p, a, b) {
@@ -56,4 +51,24 @@ pub fn density_rate(
         s += vol[b] * div;
     }
     rho[a] * s
+}
+
+/// Σ_b V_b (u_a − u_b)·∇_a W_ab over a plain row (`Pairs::mark_plain`), with
+/// the separations of `Pairs::sep_in::<DIRECT>`.
+fn plain_sum<const DIRECT: bool>(
+    c: &Ctx,
+    vol: &[f64],
+    (u, v): (&[f64], &[f64]),
+    a: usize,
+    row: std::ops::Range<usize>,
+) -> f64 {
+    let (xa, ua, va) = (c.pairs.pos(a), u[a], v[a]);
+    let mut s = 0.0;
+    for (&b, &f) in c.nl.indices[row.clone()].iter().zip(&c.pairs.f[row]) {
+        let b = b as usize;
+        let (dx, dy) = c.pairs.sep_in::<DIRECT>(xa, b);
+        let div = (ua - u[b]) * dx * f + (va - v[b]) * dy * f;
+        s += vol[b] * div;
+    }
+    s
 }

@@ -68,21 +68,12 @@ pub fn pressure_velocity(
     let solid_a = p.is_solid(a);
     let (mut sx, mut sy) = (0.0, 0.0);
     let xa = c.pairs.pos(a);
-    let entries = c.nl.indices[row.clone()].iter().zip(&c.pairs.f[row]);
     if lmat.is_none() && !solid_a && c.pairs.is_plain(a) && std::ptr::eq(mass, &p.mass[..]) {
-        // Every neighbour is fluid of a's mass (`Pairs::mark_plain`): the
-        // fluid–fluid branch below, m_b read as m_a.
-        let m = mass[a];
-        for (&b, &f) in entries {
-            let b = b as usize;
-            let (dx, dy) = c.pairs.sep_from(xa, b);
-            let (wx, wy) = (f * dx, f * dy);
-            let pb = pr2[b];
-            sx += m * (pa * wx + pb * wx);
-            sy += m * (pa * wy + pb * wy);
-        }
+        let sum = if c.pairs.is_direct(a) { plain_sum::<true> } else { plain_sum::<false> };
+        let [sx, sy] = sum(c, pr2, a, row);
         return [-dt * sx, -dt * sy];
     }
+    let entries = c.nl.indices[row.clone()].iter().zip(&c.pairs.f[row]);
     for (&b, &f) in entries {
         let b = b as usize;
         if !super::interacts(p, a, b) {
@@ -119,23 +110,61 @@ pub fn pressure_velocity_difference(
     a: usize,
     row: std::ops::Range<usize>,
 ) -> [f64; 2] {
+    // Every neighbour of a plain row interacts with it (`Pairs::mark_plain`).
+    let sum = match (c.pairs.is_plain(a), c.pairs.is_direct(a)) {
+        (true, true) => difference_sum::<true, true>,
+        (true, false) => difference_sum::<true, false>,
+        (false, true) => difference_sum::<false, true>,
+        (false, false) => difference_sum::<false, false>,
+    };
+    let (sx, sy) = sum(c, mass, pressure, rho_t, a, row);
+    [-dt * sx / rho_t[a], -dt * sy / rho_t[a]]
+}
+
+/// Σ_b m_b/ρ̃_b (P_b − P_a) ∇_a W_ab of the difference form; `PLAIN`: the
+/// row is plain (no interaction test), `DIRECT`: separations by
+/// `Pairs::sep_in::<true>`.
+fn difference_sum<const PLAIN: bool, const DIRECT: bool>(
+    c: &Ctx,
+    mass: &[f64],
+    pressure: &[f64],
+    rho_t: &[f64],
+    a: usize,
+    row: std::ops::Range<usize>,
+) -> (f64, f64) {
     let p = c.p;
     let pa = pressure[a];
     let (mut sx, mut sy) = (0.0, 0.0);
     let xa = c.pairs.pos(a);
-    // Every neighbour of a plain row interacts with it (`Pairs::mark_plain`).
-    let plain = c.pairs.is_plain(a);
     for k in row {
         let b = c.nl.indices[k] as usize;
-        if !plain && !super::interacts(p, a, b) {
+        if !PLAIN && !super::interacts(p, a, b) {
             continue;
         }
         let f = mass[b] / rho_t[b] * (pressure[b] - pa) * c.pairs.f[k];
-        let (dx, dy) = c.pairs.sep_from(xa, b);
+        let (dx, dy) = c.pairs.sep_in::<DIRECT>(xa, b);
         sx += f * dx;
         sy += f * dy;
     }
-    [-dt * sx / rho_t[a], -dt * sy / rho_t[a]]
+    (sx, sy)
+}
+
+/// Σ_b m (P_a/ρ_a² + P_b/ρ_b²) ∇_a W_ab of a plain row (`Pairs::mark_plain`:
+/// every neighbour is fluid of a's mass, the fluid–fluid branch of
+/// `pressure_velocity` with m_b read as m_a); separations by
+/// `Pairs::sep_in::<DIRECT>`.
+fn plain_sum<const DIRECT: bool>(c: &Ctx, pr2: &[f64], a: usize, row: std::ops::Range<usize>) -> [f64; 2] {
+    let (pa, m, xa) = (pr2[a], c.p.mass[a], c.pairs.pos(a));
+    let (mut sx, mut sy) = (0.0, 0.0);
+    for (&b, &f) in c.nl.indices[row.clone()].iter().zip(&c.pairs.f[row]) {
+        let b = b as usize;
+        let (dx, dy) = c.pairs.sep_in::<DIRECT>(xa, b);
+        let (wx, wy) = (f * dx, f * dy);
+        let pb = pr2[b];
+        sx += m * (pa * wx + pb * wx);
+        sy += m * (pa * wy + pb * wy);
+    }
+    [sx, sy]
 }
 
 /// û of a fluid particle `a` on a free surface (a Dirichlet row P_a = 0,

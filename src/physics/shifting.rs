@@ -77,12 +77,10 @@ pub fn shift(
     let h = p.h[a];
     // Δp from the particle's own area m/ρ0 = Δp².
     let w_dp = kernel::w((p.mass[a] / p.rho0[a]).sqrt(), h);
-    let Some([gx, gy, gux, guy, gvx, gvy]) = (match (c.pairs.is_plain(a), sp.clump_n) {
+    let Some([gx, gy, gux, guy, gvx, gvy]) = (match sp.clump_n {
         // x⁴ as `powi` forms it, (x·x)·(x·x) (its 1·y is exact), unrolled.
-        (true, 4) => sums::<true>(c, sp, vol, a, row, w_dp, |x| (x * x) * (x * x)),
-        (true, n) => sums::<true>(c, sp, vol, a, row, w_dp, |x| powi(x, n)),
-        (false, 4) => sums::<false>(c, sp, vol, a, row, w_dp, |x| (x * x) * (x * x)),
-        (false, n) => sums::<false>(c, sp, vol, a, row, w_dp, |x| powi(x, n)),
+        4 => row_sums(c, sp, vol, a, row, w_dp, |x| (x * x) * (x * x)),
+        n => row_sums(c, sp, vol, a, row, w_dp, |x| powi(x, n)),
     }) else {
         return [0.0; 4];
     };
@@ -110,14 +108,35 @@ pub fn shift(
     [sx, sy, sx * gux + sy * guy, sx * gvx + sy * gvy]
 }
 
+/// [`sums`] of row `a`, specialised for its kind (`Pairs::is_plain`,
+/// `Pairs::is_direct`).
+#[inline(always)]
+#[allow(clippy::too_many_arguments)] // as `sums`
+fn row_sums(
+    c: &Ctx,
+    sp: &ShiftParams,
+    vol: &[f64],
+    a: usize,
+    row: std::ops::Range<usize>,
+    w_dp: f64,
+    pow: impl Fn(f64) -> f64,
+) -> Option<[f64; 6]> {
+    match (c.pairs.is_plain(a), c.pairs.is_direct(a)) {
+        (true, true) => sums::<true, true>(c, sp, vol, a, row, w_dp, pow),
+        (true, false) => sums::<true, false>(c, sp, vol, a, row, w_dp, pow),
+        (false, true) => sums::<false, true>(c, sp, vol, a, row, w_dp, pow),
+        (false, false) => sums::<false, false>(c, sp, vol, a, row, w_dp, pow),
+    }
+}
+
 /// The sums of row `a`: ∇C_a (x, y) and ∇u_a (∂u/∂x, ∂u/∂y, ∂v/∂x, ∂v/∂y);
 /// None when a buffer neighbour excludes the row (unless `near_buffers`).
 /// `PLAIN`: the row is marked by `Pairs::mark_plain` (no buffer neighbour,
 /// and every neighbour's m/ρ0 is a's), so those reads are skipped; `pow` is
-/// x ↦ x^clump_n.
+/// x ↦ x^clump_n. `DIRECT`: separations by `Pairs::sep_in::<true>`.
 #[inline(always)]
 #[allow(clippy::too_many_arguments)] // the row, its weights and the two specialisations
-fn sums<const PLAIN: bool>(
+fn sums<const PLAIN: bool, const DIRECT: bool>(
     c: &Ctx,
     sp: &ShiftParams,
     vol: &[f64],
@@ -137,7 +156,7 @@ fn sums<const PLAIN: bool>(
             return None;
         }
         let vol = if PLAIN { vol_a } else { vol[b] };
-        let (dx, dy) = c.pairs.sep_from(xa, b);
+        let (dx, dy) = c.pairs.sep_in::<DIRECT>(xa, b);
         let (wx, wy) = (f * dx, f * dy);
         let ratio = w / w_dp;
         let clump = 1.0 + sp.clump_r * pow(ratio);

@@ -28,22 +28,11 @@ pub fn acceleration(
     let pairs = c.pairs;
     // Row a's values, read once (the same expressions as per pair, so the same bits).
     let (xa, ua, va, mu_a, r0_a, h_a) = (pairs.pos(a), p.u[a], p.v[a], p.mu[a], p.rho0[a], pairs.h[a]);
-    let entries = c.nl.indices[row.clone()].iter().zip(&pairs.f[row.clone()]);
     if pairs.is_plain(a) {
-        // Every neighbour is fluid with a's m, μ, ρ0 and h (`Pairs::mark_plain`):
-        // the general loop's expression below with b's values read as a's.
-        let k = p.mass[a] * (mu_a + mu_a);
-        let (d, e2) = (r0_a * r0_a, eta2(0.5 * (h_a + h_a)));
-        for (&b, &f) in entries {
-            let b = b as usize;
-            let (dx, dy) = pairs.sep_from(xa, b);
-            let r2 = dx * dx + dy * dy;
-            let s = k * (f * r2) / (d * (r2 + e2));
-            ax += s * (ua - p.u[b]);
-            ay += s * (va - p.v[b]);
-        }
-        return [ax, ay];
+        let sum = if pairs.is_direct(a) { plain::<true> } else { plain::<false> };
+        return sum(c, a, row);
     }
+    let entries = c.nl.indices[row.clone()].iter().zip(&pairs.f[row.clone()]);
     for (k, (&b, &f)) in row.zip(entries) {
         let b = b as usize;
         if p.is_solid(b) {
@@ -69,6 +58,27 @@ pub fn acceleration(
         let s = p.mass[b] * (mu_a + mu_b) * xdotgrad / (r0_a * p.rho0[b] * (r2 + eta2(h_ab)));
         ax += s * ux;
         ay += s * uy;
+    }
+    [ax, ay]
+}
+
+/// The viscous acceleration of a plain row (`Pairs::mark_plain`): every
+/// neighbour is fluid with a's m, μ, ρ0 and h, so this is the general loop's
+/// expression with b's values read as a's; separations by
+/// `Pairs::sep_in::<DIRECT>`.
+fn plain<const DIRECT: bool>(c: &Ctx, a: usize, row: std::ops::Range<usize>) -> [f64; 2] {
+    let (p, pairs) = (c.p, c.pairs);
+    let (xa, ua, va, mu_a, r0_a, h_a) = (pairs.pos(a), p.u[a], p.v[a], p.mu[a], p.rho0[a], pairs.h[a]);
+    let k = p.mass[a] * (mu_a + mu_a);
+    let (d, e2) = (r0_a * r0_a, eta2(0.5 * (h_a + h_a)));
+    let (mut ax, mut ay) = (0.0, 0.0);
+    for (&b, &f) in c.nl.indices[row.clone()].iter().zip(&pairs.f[row]) {
+        let b = b as usize;
+        let (dx, dy) = pairs.sep_in::<DIRECT>(xa, b);
+        let r2 = dx * dx + dy * dy;
+        let s = k * (f * r2) / (d * (r2 + e2));
+        ax += s * (ua - p.u[b]);
+        ay += s * (va - p.v[b]);
     }
     [ax, ay]
 }
