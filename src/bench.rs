@@ -80,6 +80,8 @@ pub struct BenchOptions<'a> {
     /// `[pressure.cg] method` for the cg runs (each case's own when empty).
     pub cg_methods: &'a [CgMethodSpec],
     pub threads: &'a [usize],
+    /// `[particles] neighbour_skin`s to run each case with (each case's own when empty).
+    pub skins: &'a [f64],
     pub steps: u64,
     /// Runs per row: the row reports the fastest, and the median rate beside it
     /// (a shared VM varies by ±15 % between repeats).
@@ -125,6 +127,9 @@ pub fn bench(opts: &BenchOptions, phases: &PhaseTable) -> anyhow::Result<()> {
         let label = path.file_stem().map_or_else(|| path.display().to_string(), |s| s.to_string_lossy().into_owned());
         runs.push((label, path.display().to_string(), src));
     }
+    // Neighbour skins: every one given, or the case's own.
+    let skins: Vec<Option<f64>> =
+        if opts.skins.is_empty() { vec![None] } else { opts.skins.iter().copied().map(Some).collect() };
     // (solver, cg method): every cg method given, or the case's own.
     let mut variants: Vec<(SolverKind, Option<CgMethodSpec>)> = Vec::new();
     for &solver in opts.solvers {
@@ -134,14 +139,19 @@ pub fn bench(opts: &BenchOptions, phases: &PhaseTable) -> anyhow::Result<()> {
             variants.push((solver, None));
         }
     }
-    for (label, file, src) in &runs {
+    for ((label, file, src), skin) in runs.iter().flat_map(|r| skins.iter().map(move |&s| (r, s))) {
+        // The skin in the row's name when given, so that rows stay apart.
+        let label = match skin {
+            Some(s) => format!("{label}@skin{s}"),
+            None => label.clone(),
+        };
         for &(solver, method) in &variants {
             for &threads in opts.threads {
                 let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build()?;
                 let mut measured = Vec::with_capacity(opts.repeat.max(1));
                 let (mut name, mut np) = (String::new(), 0);
                 for _ in 0..opts.repeat.max(1) {
-                    let (n, p, m) = run_once(src, file, solver, method, &pool, opts.steps, phases)?;
+                    let (n, p, m) = run_once(src, file, (solver, method, skin), &pool, opts.steps, phases)?;
                     (name, np) = (n, p);
                     measured.push(m);
                 }
@@ -172,8 +182,7 @@ pub fn bench(opts: &BenchOptions, phases: &PhaseTable) -> anyhow::Result<()> {
 fn run_once(
     src: &str,
     file: &str,
-    solver: SolverKind,
-    method: Option<CgMethodSpec>,
+    (solver, method, skin): (SolverKind, Option<CgMethodSpec>, Option<f64>),
     pool: &rayon::ThreadPool,
     steps: u64,
     phases: &PhaseTable,
@@ -182,6 +191,9 @@ fn run_once(
     let mut case = crate::case::parse(src, file)?;
     if let Some(m) = method {
         case.pressure.cg.method = m;
+    }
+    if let Some(s) = skin {
+        case.particles.neighbour_skin = s;
     }
     let name = match solver {
         SolverKind::Cg => {

@@ -84,6 +84,11 @@ enum Command {
         cg_method: Vec<sphfsi::case::model::CgMethodSpec>,
         #[arg(long, value_delimiter = ',', default_value = "1,2")]
         threads: Vec<usize>,
+        /// `[particles] neighbour_skin`s to run each case with (each case's
+        /// own when not given; 0 is a fresh search every step). Only the
+        /// speed and the memory depend on it.
+        #[arg(long, value_delimiter = ',', value_parser = parse_skin)]
+        neighbour_skin: Vec<f64>,
         /// Timed steps per run (after one warm-up step).
         #[arg(long, default_value_t = 20)]
         steps: u64,
@@ -123,7 +128,7 @@ fn main() -> ExitCode {
             finish(on_pool(|| resume(&out, &opts)), quiet, &table)
         }
         Command::Inspect { checkpoint } => inspect(&checkpoint),
-        Command::Bench { sizes, cases, pressure, cg_method, threads, steps, repeat, csv } => {
+        Command::Bench { sizes, cases, pressure, cg_method, threads, neighbour_skin, steps, repeat, csv } => {
             let sizes = sizes.unwrap_or_else(|| if cases.is_empty() { vec![50, 100, 200] } else { Vec::new() });
             let opts = sphfsi::bench::BenchOptions {
                 sizes: &sizes,
@@ -131,6 +136,7 @@ fn main() -> ExitCode {
                 solvers: &pressure,
                 cg_methods: &cg_method,
                 threads: &threads,
+                skins: &neighbour_skin,
                 steps,
                 repeat: repeat as usize,
                 csv: &csv,
@@ -189,6 +195,17 @@ fn main() -> ExitCode {
 /// waits for a sleeping worker to wake (about 150 futex calls per step on the
 /// seed case). The results do not change: every loop writes per particle and
 /// reduces in fixed blocks.
+/// A `--neighbour-skin` value: a fraction of the kernel support in [0, 1], as
+/// `[particles] neighbour_skin` takes.
+fn parse_skin(s: &str) -> Result<f64, String> {
+    let v: f64 = s.trim().parse().map_err(|e| format!("{s:?} is not a number ({e})"))?;
+    if v.is_finite() && (0.0..=1.0).contains(&v) {
+        Ok(v)
+    } else {
+        Err(format!("{v} is not a fraction of the kernel support in [0, 1] (0: a fresh search every step)"))
+    }
+}
+
 fn on_pool<R: Send>(f: impl FnOnce() -> R + Send) -> R {
     rayon::scope(|_| f())
 }

@@ -18,6 +18,8 @@ use rayon::prelude::*;
 
 /// Rows per filter task (fixed: the split never depends on the thread count).
 const CHUNK_ROWS: usize = 512;
+/// Chunks filtered in parallel before their rows are appended to the list.
+const WAVE_CHUNKS: usize = 16;
 
 /// Fraction of the skin a particle may move before the candidates are rebuilt.
 const MOVE_FRACTION: f64 = 0.45;
@@ -112,46 +114,99 @@ impl VerletList {
         let img = MinImage::new(*domain);
         out.offsets.clear();
         out.offsets.resize(n + 1, 0);
-        self.chunks.resize_with(n.div_ceil(CHUNK_ROWS), Vec::new);
-        out.offsets[1..].par_chunks_mut(CHUNK_ROWS).zip(self.chunks.par_iter_mut()).enumerate().for_each(
-            |(c, (counts, buf))| {
+        out.indices.clear();
+        // A wave of chunks at a time, each wave then appended in chunk order:
+        // the chunk buffers hold one wave's rows, not a second copy of the
+        // list (112 bytes per particle at 10⁶, as in `NeighbourSearch`).
+        self.chunks.resize_with(WAVE_CHUNKS.min(n.div_ceil(CHUNK_ROWS)), Vec::new);
+        let chunks = &mut self.chunks;
+        for (wave, counts) in out.offsets[1..].chunks_mut(WAVE_CHUNKS * CHUNK_ROWS).enumerate() {
+            let first = wave * WAVE_CHUNKS * CHUNK_ROWS;
+            counts.par_chunks_mut(CHUNK_ROWS).zip(chunks.par_iter_mut()).enumerate().for_each(|(c, (counts, buf))| {
                 buf.clear();
                 for (k, count) in counts.iter_mut().enumerate() {
-                    let a = c * CHUNK_ROWS + k;
+                    let a = first + c * CHUNK_ROWS + k;
                     let start = buf.len();
-                    let me = (x[a], y[a], h[a]);
-                    for &b in cand.neighbours(a) {
-                        let j = b as usize;
-                        let hit = match rc2 {
-                            Some(rc2) => is_pair_within(&img, rc2, (me.0, me.1), (x[j], y[j])),
-                            None => is_pair(&img, kappa, me, (x[j], y[j], h[j])),
-                        };
-                        if hit {
-                            buf.push(b);
+                    let cands = cand.neighbours(a);
+                    // Room for every candidate, each written and the end moved
+                    // on for a hit only (no branch on the test's outcome).
+                    buf.resize(start + cands.len(), 0);
+                    let out = &mut buf[start..];
+                    let m = match rc2 {
+                        Some(rc2) => keep_within(&img, rc2, (x[a], y[a]), cands, (x, y), out),
+                        None => {
+                            let me = (x[a], y[a], h[a]);
+                            let mut m = 0;
+                            for &b in cands {
+                                let j = b as usize;
+                                out[m] = b;
+                                m += usize::from(is_pair(&img, kappa, me, (x[j], y[j], h[j])));
+                            }
+                            m
                         }
-                    }
-                    *count = (buf.len() - start) as u32;
+                    };
+                    buf.truncate(start + m);
+                    *count = m as u32;
                 }
-            },
-        );
+            });
+            for c in &chunks[..counts.len().div_ceil(CHUNK_ROWS)] {
+                out.indices.extend_from_slice(c);
+            }
+        }
         let mut total = 0u32;
         for o in &mut out.offsets[1..] {
             total += *o;
             *o = total;
         }
-        out.indices.clear();
-        out.indices.reserve(total as usize);
-        for c in &self.chunks {
-            out.indices.extend_from_slice(c);
+    }
+}
+
+/// The candidates `cands` of the row at `xa` that pass [`is_pair_within`],
+/// written to the front of `out` in order; returns their number. A row whose
+/// every difference is left as it is by the minimum image (`MinImage::halves`:
+/// no candidate across a periodic seam) takes the test on the plain
+/// differences, branch-free, so that it vectorises: the same expression as
+/// `is_pair_within` there. Any other row takes `is_pair_within` itself.
+fn keep_within(
+    img: &MinImage,
+    rc2: f64,
+    (xa, ya): (f64, f64),
+    cands: &[u32],
+    (x, y): (&[f64], &[f64]),
+    out: &mut [u32],
+) -> usize {
+    let (hx, hy) = img.halves();
+    // The high bit is free below 2³¹ particles.
+    let mut direct = x.len() <= 1 << 31;
+    for (o, &b) in out.iter_mut().zip(cands) {
+        let j = b as usize;
+        let (dx, dy) = (xa - x[j], ya - y[j]);
+        direct &= (dx >= -hx) & (dx < hx) & (dy >= -hy) & (dy < hy);
+        // The test's outcome in the high bit, the index below it (u32 indices < 2³¹ here).
+        *o = b | (u32::from(dx * dx + dy * dy < rc2) << 31);
+    }
+    let mut m = 0;
+    if direct {
+        for k in 0..cands.len() {
+            let v = out[k];
+            out[m] = v & !(1 << 31);
+            m += (v >> 31) as usize;
+        }
+    } else {
+        for &b in cands {
+            let j = b as usize;
+            out[m] = b;
+            m += usize::from(is_pair_within(img, rc2, (xa, ya), (x[j], y[j])));
         }
     }
+    m
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
 
-    fn lattice(n: usize, seed: u64) -> (Vec<f64>, Vec<f64>, Vec<f64>) {
+    fn lattice(n: usize, seed: u64, two_h: bool) -> (Vec<f64>, Vec<f64>, Vec<f64>) {
         let mut s = seed;
         let mut rnd = || {
             s = s.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
@@ -163,7 +218,7 @@ mod tests {
                 x.push((i as f64 + 0.5 + 0.2 * rnd()) / n as f64);
                 y.push((j as f64 + 0.5 + 0.2 * rnd()) / n as f64);
                 // Two smoothing lengths, as a fluid beside a finer solid.
-                h.push(if j < n / 3 { 0.5 / n as f64 } else { 1.2 / n as f64 });
+                h.push(if two_h && j < n / 3 { 0.5 / n as f64 } else { 1.2 / n as f64 });
             }
         }
         (x, y, h)
@@ -174,13 +229,30 @@ mod tests {
     /// and after they are rebuilt.
     #[test]
     fn filtered_list_equals_a_fresh_search() {
-        let (mut x, mut y, h) = lattice(30, 3);
+        for two_h in [true, false] {
+            let (builds, reuses) = follow(30, 60, two_h);
+            assert!(builds >= 2 && reuses >= 20, "builds {builds} reuses {reuses}");
+        }
+    }
+
+    /// More rows than one wave of chunks (16 × 512).
+    #[test]
+    fn filtered_list_equals_a_fresh_search_over_several_waves() {
+        let (builds, reuses) = follow(100, 8, false);
+        assert!(builds >= 1 && reuses >= 4, "builds {builds} reuses {reuses}");
+    }
+
+    /// Steps an n × n lattice (with two smoothing lengths or one: the test
+    /// of `keep_within` or `is_pair`) and compares the two lists each step; returns
+    /// the candidate searches done and reused.
+    fn follow(n: usize, steps: usize, two_h: bool) -> (u64, u64) {
+        let (mut x, mut y, h) = lattice(n, 3, two_h);
         let domain = Domain { periodic: [Some((0.0, 1.0)), None] };
         let mut verlet = VerletList::new(0.1);
         let mut fresh = NeighbourSearch::new();
         let (mut a, mut b) = (NeighbourList::default(), NeighbourList::default());
         let mut s = 7u64;
-        for step in 0..60 {
+        for step in 0..steps {
             verlet.build(&x, &y, &h, 3.0, &domain, &mut a).unwrap();
             fresh.build(&x, &y, &h, 3.0, &domain, &mut b).unwrap();
             assert_eq!(a.offsets, b.offsets, "step {step}");
@@ -188,10 +260,10 @@ mod tests {
             for (xi, yi) in x.iter_mut().zip(y.iter_mut()) {
                 s = s.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
                 let r = (s >> 11) as f64 / (1u64 << 53) as f64 - 0.5;
-                *xi = domain.wrap(0, *xi + 2e-4 * r);
-                *yi += 2e-4 * (r + 0.5);
+                *xi = domain.wrap(0, *xi + 2e-4 * 30.0 / n as f64 * r);
+                *yi += 2e-4 * 30.0 / n as f64 * (r + 0.5);
             }
         }
-        assert!(verlet.builds >= 2 && verlet.reuses >= 20, "builds {} reuses {}", verlet.builds, verlet.reuses);
+        (verlet.builds, verlet.reuses)
     }
 }

@@ -53,6 +53,22 @@ fn bench_runs_each_cg_method_and_writes_its_row() {
     let zero = Command::new(BIN).args(["bench", "--sizes", "8", "--repeat", "0"]).output().unwrap();
     assert!(!zero.status.success(), "--repeat 0 was accepted");
 
+    // --neighbour-skin: one row per skin, named for it; a skin out of range is refused.
+    let out = Command::new(BIN)
+        .args(["bench", "--sizes", "24", "--pressure", "wcsph", "--threads", "1", "--steps", "2"])
+        .args(["--neighbour-skin", "0,0.1", "--csv"])
+        .arg(&csv)
+        .output()
+        .unwrap();
+    assert!(out.status.success(), "bench --neighbour-skin failed: {}", String::from_utf8_lossy(&out.stderr));
+    let text = std::fs::read_to_string(&csv).unwrap();
+    let labels: Vec<&str> = text.lines().skip(1).map(|l| l.split(',').next().unwrap()).collect();
+    assert_eq!(labels, ["taylor_green_24x24@skin0", "taylor_green_24x24@skin0.1"], "{text}");
+    let bad = Command::new(BIN).args(["bench", "--sizes", "8", "--neighbour-skin", "1.5"]).output().unwrap();
+    assert!(!bad.status.success(), "a skin of 1.5 was accepted");
+    let err = String::from_utf8_lossy(&bad.stderr);
+    assert!(err.contains("neighbour-skin") && err.contains("[0, 1]"), "{err}");
+
     // A method that does not exist is refused by name, before anything runs.
     let bad = Command::new(BIN).args(["bench", "--sizes", "8", "--cg-method", "multigrid"]).output().unwrap();
     assert!(!bad.status.success());
