@@ -252,6 +252,18 @@ where
     });
 }
 
+/// [`gather`] of a pass with two outputs per particle: `f(a, range)` gives
+/// (`out0[a]`, `out1[a]`).
+pub fn gather2<F>(nl: &NeighbourList, out0: &mut [f64], out1: &mut [f64], f: F)
+where
+    F: Fn(usize, std::ops::Range<usize>) -> [f64; 2] + Sync,
+{
+    out0.par_iter_mut().zip(out1.par_iter_mut()).enumerate().with_min_len(256).for_each(|(a, (o0, o1))| {
+        let r = nl.offsets[a] as usize..nl.offsets[a + 1] as usize;
+        [*o0, *o1] = f(a, r);
+    });
+}
+
 /// Runs `f(a, range, out_row)` for every particle `a` in parallel, where
 /// `out_row` is `out[range]`, `a`'s part of a per-entry array (one value per
 /// neighbour-list entry): the per-entry gather. The rows go in blocks of at

@@ -11,7 +11,7 @@ use crate::boundary::{periodic, walls};
 use crate::kernel;
 use crate::multirate::{self, SubSteps};
 use crate::neighbours::{Domain, NeighbourError, NeighbourList, NeighbourSearch};
-use crate::pairs::{Pairs, gather};
+use crate::pairs::{Pairs, gather, gather2};
 use crate::particles::{Kind, Particles};
 use crate::physics::body_force::BodyForce;
 use crate::physics::solid_momentum::{self, Formulation, SolidNumerics, TlGradient};
@@ -112,10 +112,10 @@ pub struct Scratch {
     /// Multi-rate: the accelerations held over the solids' sub-steps.
     held: Vec<[f64; 2]>,
     /// Per-particle factors of the pair terms, hoisted out of the pair loops:
-    /// m/ρ of the continuity base densities, m/ρⁿ (density diffusion),
-    /// P/ρ̃² (eq. 25) and m/ρ0 (shifting).
+    /// m/ρ of the continuity base densities (in the weakly compressible step
+    /// the carried ρⁿ, which the density diffusion takes too), P/ρ̃² (eq. 25)
+    /// and m/ρ0 (shifting).
     vol_base: Vec<f64>,
-    vol_carried: Vec<f64>,
     pr2: Vec<f64>,
     vol0: Vec<f64>,
     /// The weakly compressible step with extrapolated walls: the pressures, the walls' extrapolated.
@@ -527,17 +527,17 @@ impl Stepper {
             let base = &s.rho_base;
             continuity::volumes(&p.mass, base, &mut s.vol_base);
             let vol = &s.vol_base;
-            gather(&self.nl, &mut s.drho, |a, row| continuity::density_rate(&c, base, vol, (u_t, v_t), a, row));
             s.diffusion.resize(n, 0.0);
             match eos {
-                Some(e) => {
-                    continuity::volumes(&p.mass, &p.rho, &mut s.vol_carried);
-                    let vol = &s.vol_carried;
-                    gather(&self.nl, &mut s.diffusion, |a, row| {
-                        density_diffusion::rate(&c, (&p.rho, vol), e.delta, e.sound_speed, a, row)
-                    })
+                // The weakly compressible step carries ρ (the base is ρ itself,
+                // and its volumes m/ρ): continuity and the δ-SPH diffusion in one pass.
+                Some(e) => gather2(&self.nl, &mut s.drho, &mut s.diffusion, |a, row| {
+                    density_diffusion::rate_with_continuity(&c, (base, vol), (u_t, v_t), e.delta, e.sound_speed, a, row)
+                }),
+                None => {
+                    gather(&self.nl, &mut s.drho, |a, row| continuity::density_rate(&c, base, vol, (u_t, v_t), a, row));
+                    s.diffusion.fill(0.0);
                 }
-                None => s.diffusion.fill(0.0),
             }
             for i in 0..n {
                 s.rho_t[i] = base[i] + dt * (s.drho[i] + s.diffusion[i]);

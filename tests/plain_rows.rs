@@ -81,13 +81,21 @@ fn compare_passes(sim: &Simulation) -> (usize, usize) {
         let none = vec![false; n];
         let mut theta = vec![[0.0; 1]; n];
         gather(nl, &mut theta, |a, row| [free_surface::volume_fraction_ratio(&c, 0.7, &none, a, row)]);
-        let mut scalar = vec![[0.0; 2]; n];
+        let mut scalar = vec![[0.0; 4]; n];
         gather(nl, &mut scalar, |a, row| {
+            let [fused_rate, fused_diffusion] =
+                density_diffusion::rate_with_continuity(&c, (&p.rho, &vol), (&p.u, &p.v), 0.1, 20.0, a, row.clone());
             [
                 continuity::density_rate(&c, &p.rho, &vol, (&p.u, &p.v), a, row.clone()),
                 density_diffusion::rate(&c, (&p.rho, &vol), 0.1, 20.0, a, row),
+                fused_rate,
+                fused_diffusion,
             ]
         });
+        // The fused pass is the two passes', bit for bit.
+        for r in &scalar {
+            assert_eq!((r[2].to_bits(), r[3].to_bits()), (r[0].to_bits(), r[1].to_bits()), "fused continuity");
+        }
         let mut shifts = vec![[0.0; 8]; n];
         gather(nl, &mut shifts, |a, row| {
             let s4 = shifting::shift(&c, &shift, (1.0, 1e-3), &vol0, a, row.clone());
