@@ -254,13 +254,26 @@ where
 
 /// [`gather`] of a pass with two outputs per particle: `f(a, range)` gives
 /// (`out0[a]`, `out1[a]`).
-pub fn gather2<F>(nl: &NeighbourList, out0: &mut [f64], out1: &mut [f64], f: F)
+pub fn gather2<A: Send, B: Send, F>(nl: &NeighbourList, out0: &mut [A], out1: &mut [B], f: F)
 where
-    F: Fn(usize, std::ops::Range<usize>) -> [f64; 2] + Sync,
+    F: Fn(usize, std::ops::Range<usize>) -> (A, B) + Sync,
 {
     out0.par_iter_mut().zip(out1.par_iter_mut()).enumerate().with_min_len(256).for_each(|(a, (o0, o1))| {
         let r = nl.offsets[a] as usize..nl.offsets[a + 1] as usize;
-        [*o0, *o1] = f(a, r);
+        (*o0, *o1) = f(a, r);
+    });
+}
+
+/// [`gather`] over the particles for which `skip(a)` is false; `out[a]` of
+/// the others is left as it is.
+pub fn gather_unless<T: Send, F>(nl: &NeighbourList, out: &mut [T], skip: impl Fn(usize) -> bool + Sync, f: F)
+where
+    F: Fn(usize, std::ops::Range<usize>) -> T + Sync,
+{
+    out.par_iter_mut().enumerate().with_min_len(256).for_each(|(a, o)| {
+        if !skip(a) {
+            *o = f(a, nl.offsets[a] as usize..nl.offsets[a + 1] as usize);
+        }
     });
 }
 

@@ -11,7 +11,7 @@ use crate::boundary::{periodic, walls};
 use crate::kernel;
 use crate::multirate::{self, SubSteps};
 use crate::neighbours::{Domain, NeighbourError, NeighbourList, NeighbourSearch};
-use crate::pairs::{Pairs, gather, gather2};
+use crate::pairs::{Pairs, gather, gather_unless, gather2};
 use crate::particles::{Kind, Particles};
 use crate::physics::body_force::BodyForce;
 use crate::physics::solid_momentum::{self, Formulation, SolidNumerics, TlGradient};
@@ -731,7 +731,38 @@ impl Stepper {
             }
             let (u1, v1) = (&s.u_t, &s.v_t);
             let (base, vol) = (&s.rho_base, &s.vol_base);
-            gather(&self.nl, &mut s.drho, |a, row| continuity::density_rate(&c, base, vol, (u1, v1), a, row));
+            match self.settings.shifting {
+                // Shifting reads the same velocities u^{n+1} on the same
+                // geometry: a plain row's shift is formed here, in the
+                // continuity pass (its velocities are fluid ones, which the
+                // update below gives the particles as they are); the other
+                // rows' in the shifting phase.
+                Some(sp) => {
+                    continuity::volumes(&p.mass, &p.rho0, &mut s.vol0);
+                    s.shift.resize(n, [0.0; 4]);
+                    let vol0 = &s.vol0;
+                    gather2(&self.nl, &mut s.drho, &mut s.shift, |a, row| {
+                        if c.pairs.is_plain(a) {
+                            let (shift, drho) = shifting::shift_with_density_rate(
+                                &c,
+                                &sp,
+                                (shift_fraction, dt),
+                                vol0,
+                                (base, vol),
+                                (u1, v1),
+                                a,
+                                row,
+                            );
+                            (drho, shift)
+                        } else {
+                            (continuity::density_rate(&c, base, vol, (u1, v1), a, row), [0.0; 4])
+                        }
+                    });
+                }
+                None => {
+                    gather(&self.nl, &mut s.drho, |a, row| continuity::density_rate(&c, base, vol, (u1, v1), a, row))
+                }
+            }
             // Deviatoric stress with the new velocity (eq. 5): symplectic in (u, S).
             if has_solid && !tl {
                 s.sdot.resize(n, [0.0; 3]);
@@ -785,11 +816,13 @@ impl Stepper {
         // 6. Shifting (optional), on the geometry of this step.
         if let Some(sp) = self.settings.shifting {
             let _g = tracing::info_span!("shifting").entered();
-            s.shift.resize(n, [0.0; 4]);
             let c = Ctx { p, nl: &self.nl, pairs: &self.pairs };
-            continuity::volumes(&p.mass, &p.rho0, &mut s.vol0);
             let vol = &s.vol0;
-            gather(&self.nl, &mut s.shift, |a, row| shifting::shift(&c, &sp, (shift_fraction, dt), vol, a, row));
+            // The plain rows' shifts were formed in the correction.
+            let plain = |a| c.pairs.is_plain(a);
+            gather_unless(&self.nl, &mut s.shift, plain, |a, row| {
+                shifting::shift(&c, &sp, (shift_fraction, dt), vol, (&p.u, &p.v), a, row)
+            });
             for i in 0..n {
                 let d = s.shift[i];
                 p.x[i] += d[0];

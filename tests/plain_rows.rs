@@ -83,7 +83,7 @@ fn compare_passes(sim: &Simulation) -> (usize, usize) {
         gather(nl, &mut theta, |a, row| [free_surface::volume_fraction_ratio(&c, 0.7, &none, a, row)]);
         let mut scalar = vec![[0.0; 4]; n];
         gather(nl, &mut scalar, |a, row| {
-            let [fused_rate, fused_diffusion] =
+            let (fused_rate, fused_diffusion) =
                 density_diffusion::rate_with_continuity(&c, (&p.rho, &vol), (&p.u, &p.v), 0.1, 20.0, a, row.clone());
             [
                 continuity::density_rate(&c, &p.rho, &vol, (&p.u, &p.v), a, row.clone()),
@@ -97,9 +97,29 @@ fn compare_passes(sim: &Simulation) -> (usize, usize) {
             assert_eq!((r[2].to_bits(), r[3].to_bits()), (r[0].to_bits(), r[1].to_bits()), "fused continuity");
         }
         let mut shifts = vec![[0.0; 8]; n];
+        let vel = (&p.u[..], &p.v[..]);
         gather(nl, &mut shifts, |a, row| {
-            let s4 = shifting::shift(&c, &shift, (1.0, 1e-3), &vol0, a, row.clone());
-            let s3 = shifting::shift(&c, &shift3, (1.0, 1e-3), &vol0, a, row);
+            let s4 = shifting::shift(&c, &shift, (1.0, 1e-3), &vol0, vel, a, row.clone());
+            let s3 = shifting::shift(&c, &shift3, (1.0, 1e-3), &vol0, vel, a, row.clone());
+            // The fused pass of a plain row is the two passes', bit for bit.
+            if pairs.is_plain(a) {
+                for sp in [&shift, &shift3] {
+                    let (fused, drho) = shifting::shift_with_density_rate(
+                        &c,
+                        sp,
+                        (1.0, 1e-3),
+                        &vol0,
+                        (&p.rho, &vol),
+                        vel,
+                        a,
+                        row.clone(),
+                    );
+                    let alone = shifting::shift(&c, sp, (1.0, 1e-3), &vol0, vel, a, row.clone());
+                    assert_eq!(fused.map(f64::to_bits), alone.map(f64::to_bits), "fused shift, row {a}");
+                    let rate = continuity::density_rate(&c, &p.rho, &vol, vel, a, row.clone());
+                    assert_eq!(drho.to_bits(), rate.to_bits(), "fused density rate, row {a}");
+                }
+            }
             [s4[0], s4[1], s4[2], s4[3], s3[0], s3[1], s3[2], s3[3]]
         });
         let mut coeff = vec![0.0; nl.indices.len()];

@@ -49,14 +49,14 @@ pub fn rate_with_continuity(
     c0: f64,
     a: usize,
     row: std::ops::Range<usize>,
-) -> [f64; 2] {
+) -> (f64, f64) {
     if !c.pairs.is_plain(a) || delta == 0.0 {
         let drho = super::continuity::density_rate(c, rho, vol, (u, v), a, row.clone());
-        return [drho, rate(c, (rho, vol), delta, c0, a, row)];
+        return (drho, rate(c, (rho, vol), delta, c0, a, row));
     }
     let sums = if c.pairs.is_direct(a) { plain_sums::<true> } else { plain_sums::<false> };
     let [div, diff] = sums(c, (rho, vol), (u, v), a, row);
-    [rho[a] * div, -2.0 * delta * c.p.h[a] * c0 * diff]
+    (rho[a] * div, -2.0 * delta * c.p.h[a] * c0 * diff)
 }
 
 /// The two sums of [`rate_with_continuity`] over a plain row: Σ_b V_b

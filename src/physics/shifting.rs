@@ -61,32 +61,68 @@ pub enum ShiftForm {
 /// The shift δr of fluid particle `a` and its Taylor-corrected velocity change,
 /// with D = A h² · `fraction` (Δt_elastic/Δt_fluid, at most 1), or D = A h |u_a| Δt
 /// for [`ShiftForm::Velocity`]. `vol` is m/ρ0 per particle
-/// (`continuity::volumes`). Returns [δx, δy, δu, δv].
+/// (`continuity::volumes`), (`u`, `v`) the velocity field (u^{n+1}).
+/// Returns [δx, δy, δu, δv].
 pub fn shift(
     c: &Ctx,
     sp: &ShiftParams,
     (fraction, dt): (f64, f64),
     vol: &[f64],
+    (u, v): (&[f64], &[f64]),
     a: usize,
     row: std::ops::Range<usize>,
 ) -> [f64; 4] {
-    let p = c.p;
-    if !p.is_fluid(a) {
+    if !c.p.is_fluid(a) {
         return [0.0; 4];
     }
-    let h = p.h[a];
-    // Δp from the particle's own area m/ρ0 = Δp².
-    let w_dp = kernel::w((p.mass[a] / p.rho0[a]).sqrt(), h);
-    let Some([gx, gy, gux, guy, gvx, gvy]) = (match sp.clump_n {
+    let sums = match sp.clump_n {
         // x⁴ as `powi` forms it, (x·x)·(x·x) (its 1·y is exact), unrolled.
-        4 => row_sums(c, sp, vol, a, row, w_dp, |x| (x * x) * (x * x)),
-        n => row_sums(c, sp, vol, a, row, w_dp, |x| powi(x, n)),
-    }) else {
-        return [0.0; 4];
+        4 => row_sums::<false>(c, sp, (vol, &[]), (u, v), a, row, |x| (x * x) * (x * x)),
+        n => row_sums::<false>(c, sp, (vol, &[]), (u, v), a, row, |x| powi(x, n)),
     };
+    sums.map_or([0.0; 4], |s| finish(c, sp, (fraction, dt), (u, v), a, &s))
+}
+
+/// [`shift`] and the density rate of eq. 20 for the same velocity field
+/// (`continuity::density_rate` with the densities `rho` and their volumes
+/// `vol_rho`) in one pass over a plain row (`Pairs::mark_plain`), each sum
+/// formed in its own order as the separate passes form it, so bit for bit
+/// theirs (`tests/plain_rows.rs`). Returns the shift and dρ/dt.
+#[allow(clippy::too_many_arguments)] // the fields of the two passes
+pub fn shift_with_density_rate(
+    c: &Ctx,
+    sp: &ShiftParams,
+    (fraction, dt): (f64, f64),
+    vol: &[f64],
+    (rho, vol_rho): (&[f64], &[f64]),
+    (u, v): (&[f64], &[f64]),
+    a: usize,
+    row: std::ops::Range<usize>,
+) -> ([f64; 4], f64) {
+    debug_assert!(c.pairs.is_plain(a), "row {a} is not plain");
+    let sums = match sp.clump_n {
+        4 => row_sums::<true>(c, sp, (vol, vol_rho), (u, v), a, row, |x| (x * x) * (x * x)),
+        n => row_sums::<true>(c, sp, (vol, vol_rho), (u, v), a, row, |x| powi(x, n)),
+    };
+    // A plain row has no buffer neighbour: the sums are always there.
+    let s = sums.expect("a plain row has no buffer neighbour");
+    (finish(c, sp, (fraction, dt), (u, v), a, &s), rho[a] * s[6])
+}
+
+/// The shift and its velocity change from the sums of [`sums`].
+fn finish(
+    c: &Ctx,
+    sp: &ShiftParams,
+    (fraction, dt): (f64, f64),
+    (u, v): (&[f64], &[f64]),
+    a: usize,
+    s: &[f64; 7],
+) -> [f64; 4] {
+    let &[gx, gy, gux, guy, gvx, gvy, _] = s;
+    let h = c.p.h[a];
     let d = match sp.form {
         ShiftForm::PerStep => sp.coefficient * h * h * fraction.min(1.0),
-        ShiftForm::Velocity => sp.coefficient * h * p.u[a].hypot(p.v[a]) * dt,
+        ShiftForm::Velocity => sp.coefficient * h * u[a].hypot(v[a]) * dt,
     };
     let (mut sx, mut sy) = (-d * gx, -d * gy);
     let cap = 0.1 * h;
@@ -109,46 +145,52 @@ pub fn shift(
 }
 
 /// [`sums`] of row `a`, specialised for its kind (`Pairs::is_plain`,
-/// `Pairs::is_direct`).
+/// `Pairs::is_direct`); `RATE`: with the density rate's sum (a plain row only).
 #[inline(always)]
-#[allow(clippy::too_many_arguments)] // as `sums`
-fn row_sums(
+fn row_sums<const RATE: bool>(
     c: &Ctx,
     sp: &ShiftParams,
-    vol: &[f64],
+    vols: (&[f64], &[f64]),
+    vel: (&[f64], &[f64]),
     a: usize,
     row: std::ops::Range<usize>,
-    w_dp: f64,
     pow: impl Fn(f64) -> f64,
-) -> Option<[f64; 6]> {
+) -> Option<[f64; 7]> {
+    // Δp from the particle's own area m/ρ0 = Δp².
+    let w_dp = kernel::w((c.p.mass[a] / c.p.rho0[a]).sqrt(), c.p.h[a]);
     match (c.pairs.is_plain(a), c.pairs.is_direct(a)) {
-        (true, true) => sums::<true, true>(c, sp, vol, a, row, w_dp, pow),
-        (true, false) => sums::<true, false>(c, sp, vol, a, row, w_dp, pow),
-        (false, true) => sums::<false, true>(c, sp, vol, a, row, w_dp, pow),
-        (false, false) => sums::<false, false>(c, sp, vol, a, row, w_dp, pow),
+        (true, true) => sums::<true, true, RATE>(c, sp, vols, vel, a, row, w_dp, pow),
+        (true, false) => sums::<true, false, RATE>(c, sp, vols, vel, a, row, w_dp, pow),
+        (false, true) if !RATE => sums::<false, true, false>(c, sp, vols, vel, a, row, w_dp, pow),
+        (false, _) if !RATE => sums::<false, false, false>(c, sp, vols, vel, a, row, w_dp, pow),
+        (false, _) => unreachable!("the fused pass takes plain rows only"),
     }
 }
 
-/// The sums of row `a`: ∇C_a (x, y) and ∇u_a (∂u/∂x, ∂u/∂y, ∂v/∂x, ∂v/∂y);
-/// None when a buffer neighbour excludes the row (unless `near_buffers`).
-/// `PLAIN`: the row is marked by `Pairs::mark_plain` (no buffer neighbour,
-/// and every neighbour's m/ρ0 is a's), so those reads are skipped; `pow` is
-/// x ↦ x^clump_n. `DIRECT`: separations by `Pairs::sep_in::<true>`.
+/// The sums of row `a`: ∇C_a (x, y) and ∇u_a (∂u/∂x, ∂u/∂y, ∂v/∂x, ∂v/∂y),
+/// and with `RATE` Σ_b V_b (u_a − u_b)·∇_a W_ab of eq. 20 (`vols.1` the V_b;
+/// otherwise 0); None when a buffer neighbour excludes the row (unless
+/// `near_buffers`). `PLAIN`: the row is marked by `Pairs::mark_plain` (no
+/// buffer neighbour, and every neighbour's m/ρ0 is a's), so those reads are
+/// skipped; `DIRECT`: separations by `Pairs::sep_in::<true>`; `pow` is
+/// x ↦ x^clump_n.
 #[inline(always)]
-#[allow(clippy::too_many_arguments)] // the row, its weights and the two specialisations
-fn sums<const PLAIN: bool, const DIRECT: bool>(
+#[allow(clippy::too_many_arguments)] // the row, its weights and the specialisations
+fn sums<const PLAIN: bool, const DIRECT: bool, const RATE: bool>(
     c: &Ctx,
     sp: &ShiftParams,
-    vol: &[f64],
+    (vol, vol_rho): (&[f64], &[f64]),
+    (u, v): (&[f64], &[f64]),
     a: usize,
     row: std::ops::Range<usize>,
     w_dp: f64,
     pow: impl Fn(f64) -> f64,
-) -> Option<[f64; 6]> {
+) -> Option<[f64; 7]> {
     let p = c.p;
     let (mut gx, mut gy) = (0.0, 0.0);
     let (mut gux, mut guy, mut gvx, mut gvy) = (0.0, 0.0, 0.0, 0.0);
-    let (xa, ua, va, vol_a) = (c.pairs.pos(a), p.u[a], p.v[a], vol[a]);
+    let mut rate = 0.0;
+    let (xa, ua, va, vol_a) = (c.pairs.pos(a), u[a], v[a], vol[a]);
     let entries = c.nl.indices[row.clone()].iter().zip(&c.pairs.f[row.clone()]).zip(&c.pairs.w[row]);
     for ((&b, &f), &w) in entries {
         let b = b as usize;
@@ -162,13 +204,18 @@ fn sums<const PLAIN: bool, const DIRECT: bool>(
         let clump = 1.0 + sp.clump_r * pow(ratio);
         gx += vol * clump * wx;
         gy += vol * clump * wy;
-        let (du, dv) = (p.u[b] - ua, p.v[b] - va);
+        let (du, dv) = (u[b] - ua, v[b] - va);
         gux += vol * du * wx;
         guy += vol * du * wy;
         gvx += vol * dv * wx;
         gvy += vol * dv * wy;
+        if RATE {
+            // `continuity::density_rate`'s pair term, as it forms it.
+            let div = (ua - u[b]) * dx * f + (va - v[b]) * dy * f;
+            rate += vol_rho[b] * div;
+        }
     }
-    Some([gx, gy, gux, guy, gvx, gvy])
+    Some([gx, gy, gux, guy, gvx, gvy, rate])
 }
 
 /// xⁿ by binary powering, inlined: the operations of `f64::powi` with a
