@@ -31,6 +31,7 @@ pub mod multirate;
 pub mod neighbours;
 pub mod output;
 pub mod pairs;
+pub mod par;
 pub mod particles;
 pub mod physics;
 pub mod probes;

@@ -49,12 +49,12 @@ impl Pairs {
         self.w.resize(m, 0.0);
         let n = nl.len();
         for (mine, given) in [(&mut self.x, x), (&mut self.y, y), (&mut self.h, h)] {
-            mine.clear();
-            mine.extend_from_slice(&given[..n]);
+            mine.resize(n, 0.0);
+            mine.par_iter_mut().zip(&given[..n]).for_each(|(m, g)| *m = *g);
         }
         self.set_domain(*domain);
         // One h for every particle (checked once here): every pair has h_ab = h.
-        let one_h = self.h.first().is_some_and(|&h0| self.h.iter().all(|v| v.to_bits() == h0.to_bits()));
+        let one_h = self.h.first().is_some_and(|&h0| self.h.par_iter().all(|v| v.to_bits() == h0.to_bits()));
         let geo = Geometry { nl, x: &self.x, y: &self.y, h: &self.h, img: self.img, one_h };
         self.direct.clear();
         self.direct.resize(n, false);
@@ -76,9 +76,9 @@ impl Pairs {
         self.plain.resize(n, false);
         let fluid = Kind::Fluid as u32;
         let key = |i: usize| (p.mass[i].to_bits(), p.mu[i].to_bits(), p.rho0[i].to_bits(), p.h[i].to_bits());
-        let Some(first) = (0..n).find(|&i| p.kind[i] == fluid) else { return };
+        let Some(first) = crate::par::first_where(n, |i| p.kind[i] == fluid) else { return };
         let k0 = key(first);
-        if !(0..n).all(|i| p.kind[i] != fluid || key(i) == k0) {
+        if !(0..n).into_par_iter().all(|i| p.kind[i] != fluid || key(i) == k0) {
             return;
         }
         let kind = &p.kind;

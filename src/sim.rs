@@ -6,6 +6,7 @@ use crate::channel::SectionVolumes;
 use crate::particles::{Kind, Particles};
 use crate::step::{StepError, StepReport, StepSettings, Stepper};
 use crate::timestep::{DtCoefficients, DtLimits};
+use rayon::prelude::*;
 use sphfsi_solvers::{
     CgMethod, CgSettings, ConjugateGradient, EosKind, EquationOfState, Jacobi, JacobiSettings, PressureSolver,
     WeaklyCompressible,
@@ -93,7 +94,8 @@ pub fn section_band(case: &CaseFile) -> f64 {
 }
 
 fn max_speed(p: &Particles) -> f64 {
-    p.u.iter().zip(&p.v).map(|(u, v)| u.hypot(*v)).fold(0.0, f64::max)
+    // A maximum does not depend on the order it is taken in (max ignores NaN either way).
+    p.u.par_iter().zip(&p.v).map(|(u, v)| u.hypot(*v)).reduce(|| 0.0, f64::max)
 }
 
 /// The weakly compressible step carries ρ: at t = 0 the fluid starts at the
@@ -276,16 +278,23 @@ impl Simulation {
     /// The limits with the advective one taken at `speed` (m/s).
     fn limits_at(&self, speed: f64) -> DtLimits {
         let p = &self.particles;
-        let h_min = p.h.iter().copied().fold(f64::INFINITY, f64::min);
-        let nu_max = (0..p.len()).filter(|&i| p.is_fluid(i)).map(|i| p.mu[i] / p.rho0[i]).fold(0.0, f64::max);
+        // Minima and maxima, the same in any order: taken in parallel.
+        let h_min = p.h.par_iter().copied().reduce(|| f64::INFINITY, f64::min);
+        let nu_max = (0..p.len())
+            .into_par_iter()
+            .filter(|&i| p.is_fluid(i))
+            .map(|i| p.mu[i] / p.rho0[i])
+            .reduce(|| 0.0, f64::max);
         let c0 = self.stepper.solver.equation_of_state().map(|e| e.sound_speed).unwrap_or(0.0);
         let mut lim =
             DtLimits::new(&self.dt_coefficients, h_min, nu_max, speed, self.stepper.settings.body_force.max_abs(), c0);
         // Elastic waves: Δt ≤ C_u h/c_p, c_p = ((K + 4G/3)/ρ0)^½ (P-wave speed), over the solid particles.
+        let ce = self.dt_coefficients.elastic;
         let elastic = (0..p.len())
+            .into_par_iter()
             .filter(|&i| p.is_solid(i))
-            .map(|i| self.dt_coefficients.elastic * p.h[i] / ((p.bulk[i] + 4.0 * p.shear[i] / 3.0) / p.rho0[i]).sqrt())
-            .fold(f64::INFINITY, f64::min);
+            .map(|i| ce * p.h[i] / ((p.bulk[i] + 4.0 * p.shear[i] / 3.0) / p.rho0[i]).sqrt())
+            .reduce(|| f64::INFINITY, f64::min);
         lim.elastic = elastic;
         lim
     }

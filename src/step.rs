@@ -12,6 +12,7 @@ use crate::kernel;
 use crate::multirate::{self, SubSteps};
 use crate::neighbours::{Domain, NeighbourError, NeighbourList, NeighbourSearch};
 use crate::pairs::{Pairs, gather, gather_unless, gather2};
+use crate::par;
 use crate::particles::{Kind, Particles};
 use crate::physics::body_force::BodyForce;
 use crate::physics::solid_momentum::{self, Formulation, SolidNumerics, TlGradient};
@@ -188,7 +189,8 @@ fn check_finite(
     fields: &[(&'static str, &[f64])],
 ) -> Result<(), StepError> {
     for (name, v) in fields {
-        if let Some(i) = v.iter().position(|x| !x.is_finite()) {
+        // The first such particle, whatever the thread count.
+        if let Some(i) = crate::par::first_where(v.len(), |i| !v[i].is_finite()) {
             return Err(StepError::NonFinite { step, t, phase, field: name, id: p.id[i], kind: p.kind_of(i) });
         }
     }
@@ -428,26 +430,26 @@ impl Stepper {
             let open = &self.settings.open;
             // Extrapolated walls in the projection (not the weakly compressible step).
             let projection_walls = self.settings.extrapolated_walls && self.solver.equation_of_state().is_none();
-            for i in 0..n {
-                if p.fixed[i] != 0 {
-                    s.u_t[i] = 0.0;
-                    s.v_t[i] = 0.0;
-                } else if p.is_fluid(i) || p.is_solid(i) {
-                    s.u_t[i] = p.u[i] + dt * (s.acc[i][0] + g[0]);
-                    s.v_t[i] = p.v[i] + dt * (s.acc[i][1] + g[1]);
-                } else if p.kind[i] == Kind::Inlet as u32 {
-                    // The inlet's prescribed velocity at t^{n+1} (eq. 30 and its profile).
-                    [s.u_t[i], s.v_t[i]] = open.inlet_velocity(p, i, t + dt, &s.inlet_shape);
-                } else if projection_walls && p.kind[i] == Kind::Wall as u32 {
-                    // Extrapolated walls: provisional as if fluid at rest relative to the wall
-                    // (boundary::walls); the correction gives them back their own velocity.
-                    s.u_t[i] = p.u[i] + dt * g[0];
-                    s.v_t[i] = p.v[i] + dt * g[1];
-                } else {
-                    s.u_t[i] = p.u[i];
-                    s.v_t[i] = p.v[i];
+            let (acc, shape) = (&s.acc, &s.inlet_shape);
+            par::for_each_block2(&mut s.u_t, &mut s.v_t, |i0, us, vs| {
+                for ((i, u_t), v_t) in (i0..).zip(us.iter_mut()).zip(vs.iter_mut()) {
+                    (*u_t, *v_t) = if p.fixed[i] != 0 {
+                        (0.0, 0.0)
+                    } else if p.is_fluid(i) || p.is_solid(i) {
+                        (p.u[i] + dt * (acc[i][0] + g[0]), p.v[i] + dt * (acc[i][1] + g[1]))
+                    } else if p.kind[i] == Kind::Inlet as u32 {
+                        // The inlet's prescribed velocity at t^{n+1} (eq. 30 and its profile).
+                        let [u, v] = open.inlet_velocity(p, i, t + dt, shape);
+                        (u, v)
+                    } else if projection_walls && p.kind[i] == Kind::Wall as u32 {
+                        // Extrapolated walls: provisional as if fluid at rest relative to the wall
+                        // (boundary::walls); the correction gives them back their own velocity.
+                        (p.u[i] + dt * g[0], p.v[i] + dt * g[1])
+                    } else {
+                        (p.u[i], p.v[i])
+                    };
                 }
-            }
+            });
             check_finite(step, t, "prediction", p, &[("provisional u", &s.u_t), ("provisional v", &s.v_t)])?;
         }
         if mr {
@@ -502,11 +504,13 @@ impl Stepper {
         {
             let _g = tracing::info_span!("continuity").entered();
             s.rho_base.resize(n, 0.0);
-            for i in 0..n {
-                // Coupled solids join the projection as the fluid does (fsi.rs).
-                let carried = eos.is_some() || (p.is_solid(i) && !coupled);
-                s.rho_base[i] = if carried { p.rho[i] } else { p.rho0[i] };
-            }
+            par::for_each_block(&mut s.rho_base, |i0, bases| {
+                for (i, base) in (i0..).zip(bases.iter_mut()) {
+                    // Coupled solids join the projection as the fluid does (fsi.rs).
+                    let carried = eos.is_some() || (p.is_solid(i) && !coupled);
+                    *base = if carried { p.rho[i] } else { p.rho0[i] };
+                }
+            });
             let c = Ctx { p, nl: &self.nl, pairs: &self.pairs };
             let alpha = self.settings.density_relaxation;
             if eos.is_none()
@@ -539,9 +543,12 @@ impl Stepper {
                     s.diffusion.fill(0.0);
                 }
             }
-            for i in 0..n {
-                s.rho_t[i] = base[i] + dt * (s.drho[i] + s.diffusion[i]);
-            }
+            let (drho, diffusion) = (&s.drho, &s.diffusion);
+            par::for_each_block(&mut s.rho_t, |i0, rs| {
+                for (i, r) in (i0..).zip(rs.iter_mut()) {
+                    *r = base[i] + dt * (drho[i] + diffusion[i]);
+                }
+            });
             if tl && !coupled {
                 // A total-Lagrangian solid alone: ρ = ρ0/J with J = det F (of xⁿ).
                 for i in 0..n {
@@ -558,12 +565,15 @@ impl Stepper {
         let stats = if let Some(e) = eos {
             let _g = tracing::info_span!("pressure").entered();
             let clamp = self.settings.clamp_negative;
-            for i in 0..n {
-                p.p[i] = if p.kind[i] == Kind::Outlet as u32 { 0.0 } else { e.pressure(s.rho_t[i], p.rho0[i]) };
-                if clamp && !p.is_solid(i) {
-                    p.p[i] = p.p[i].max(0.0);
+            let (kind, rho0, rho_t) = (&p.kind, &p.rho0, &s.rho_t);
+            par::for_each_block(&mut p.p, |i0, ps| {
+                for (i, pi) in (i0..).zip(ps.iter_mut()) {
+                    *pi = if kind[i] == Kind::Outlet as u32 { 0.0 } else { e.pressure(rho_t[i], rho0[i]) };
+                    if clamp && kind[i] != Kind::Solid as u32 {
+                        *pi = pi.max(0.0);
+                    }
                 }
-            }
+            });
             if self.settings.extrapolated_walls {
                 // The walls' pressure from the fluid's (walls::extrapolated_pressure).
                 let c = Ctx { p, nl: &self.nl, pairs: &self.pairs };
@@ -723,12 +733,15 @@ impl Stepper {
                     [0.0, 0.0]
                 }
             });
-            for i in 0..n {
-                // Multi-rate: û changes a sub-stepped solid's mean velocity by c û (multirate.rs).
-                let k = if mr && multirate::substepped(p, i) { share } else { 1.0 };
-                s.u_t[i] += k * s.u_hat[i][0];
-                s.v_t[i] += k * s.u_hat[i][1];
-            }
+            let u_hat = &s.u_hat;
+            par::for_each_block2(&mut s.u_t, &mut s.v_t, |i0, us, vs| {
+                for ((i, u_t), v_t) in (i0..).zip(us.iter_mut()).zip(vs.iter_mut()) {
+                    // Multi-rate: û changes a sub-stepped solid's mean velocity by c û (multirate.rs).
+                    let k = if mr && multirate::substepped(p, i) { share } else { 1.0 };
+                    *u_t += k * u_hat[i][0];
+                    *v_t += k * u_hat[i][1];
+                }
+            });
             let (u1, v1) = (&s.u_t, &s.v_t);
             let (base, vol) = (&s.rho_base, &s.vol_base);
             match self.settings.shifting {
@@ -771,30 +784,51 @@ impl Stepper {
                     elastic_stress::stress_rate(&c, c.p.shear[a], &lmat[a], u1, v1, a, row)
                 });
             }
-            for i in 0..n {
-                if tl && p.is_solid(i) {
-                    // Symplectic Euler for the total-Lagrangian solid, whose state
-                    // is its positions: x^{n+1} = xⁿ + Δt u^{n+1}; ρ = ρ0/J; the
-                    // deviatoric Cauchy stress kept for output and probes.
-                    // Multi-rate: the sub-steps with P^{n+1} held move it (below).
-                    if !(mr && multirate::substepped(p, i)) {
-                        p.x[i] += dt * s.u_t[i];
-                        p.y[i] += dt * s.v_t[i];
-                        p.u[i] = s.u_t[i];
-                        p.v[i] = s.v_t[i];
+            // Every particle but the total-Lagrangian solids: positions by the
+            // central difference (eq. 27), ρ, u^{n+1}; element-wise, in parallel.
+            {
+                let (u_t, v_t, base, drho, diffusion) = (&s.u_t, &s.v_t, &s.rho_base, &s.drho, &s.diffusion);
+                let (kind, solid) = (&p.kind, Kind::Solid as u32);
+                par::for_each_block4([&mut p.x, &mut p.y, &mut p.u, &mut p.v], |i0, [xs, ys, us, vs]| {
+                    for k in 0..xs.len() {
+                        let i = i0 + k;
+                        if tl && kind[i] == solid {
+                            continue;
+                        }
+                        xs[k] += 0.5 * dt * (us[k] + u_t[i]);
+                        ys[k] += 0.5 * dt * (vs[k] + v_t[i]);
+                        us[k] = u_t[i];
+                        vs[k] = v_t[i];
                     }
-                    let f = s.defgrad[i];
-                    p.rho[i] = p.rho0[i] / (f[0] * f[3] - f[1] * f[2]);
-                    let c = s.cauchy[i];
-                    p.sxx[i] = c[0] + p.ps[i];
-                    p.sxy[i] = c[1];
-                    p.syy[i] = c[2] + p.ps[i];
-                } else {
-                    p.x[i] += 0.5 * dt * (p.u[i] + s.u_t[i]);
-                    p.y[i] += 0.5 * dt * (p.v[i] + s.v_t[i]);
-                    p.rho[i] = s.rho_base[i] + dt * (s.drho[i] + s.diffusion[i]);
-                    p.u[i] = s.u_t[i];
-                    p.v[i] = s.v_t[i];
+                });
+                par::for_each_block(&mut p.rho, |i0, rhos| {
+                    for (i, rho) in (i0..).zip(rhos.iter_mut()) {
+                        if !(tl && kind[i] == solid) {
+                            *rho = base[i] + dt * (drho[i] + diffusion[i]);
+                        }
+                    }
+                });
+            }
+            if tl {
+                for i in 0..n {
+                    if p.is_solid(i) {
+                        // Symplectic Euler for the total-Lagrangian solid, whose state
+                        // is its positions: x^{n+1} = xⁿ + Δt u^{n+1}; ρ = ρ0/J; the
+                        // deviatoric Cauchy stress kept for output and probes.
+                        // Multi-rate: the sub-steps with P^{n+1} held move it (below).
+                        if !(mr && multirate::substepped(p, i)) {
+                            p.x[i] += dt * s.u_t[i];
+                            p.y[i] += dt * s.v_t[i];
+                            p.u[i] = s.u_t[i];
+                            p.v[i] = s.v_t[i];
+                        }
+                        let f = s.defgrad[i];
+                        p.rho[i] = p.rho0[i] / (f[0] * f[3] - f[1] * f[2]);
+                        let c = s.cauchy[i];
+                        p.sxx[i] = c[0] + p.ps[i];
+                        p.sxy[i] = c[1];
+                        p.syy[i] = c[2] + p.ps[i];
+                    }
                 }
             }
             if mr {
@@ -823,13 +857,16 @@ impl Stepper {
             gather_unless(&self.nl, &mut s.shift, plain, |a, row| {
                 shifting::shift(&c, &sp, (shift_fraction, dt), vol, (&p.u, &p.v), a, row)
             });
-            for i in 0..n {
-                let d = s.shift[i];
-                p.x[i] += d[0];
-                p.y[i] += d[1];
-                p.u[i] += d[2];
-                p.v[i] += d[3];
-            }
+            let shift = &s.shift;
+            par::for_each_block4([&mut p.x, &mut p.y, &mut p.u, &mut p.v], |i0, [xs, ys, us, vs]| {
+                for k in 0..xs.len() {
+                    let d = shift[i0 + k];
+                    xs[k] += d[0];
+                    ys[k] += d[1];
+                    us[k] += d[2];
+                    vs[k] += d[3];
+                }
+            });
             check_finite(step, t, "shifting", p, &[("x", &p.x), ("y", &p.y)])?;
         }
         periodic::wrap_positions(&domain, &mut p.x, &mut p.y);

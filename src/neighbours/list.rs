@@ -1,6 +1,7 @@
 //! The CSR neighbour list, the pair rule shared by the cell search and the brute force, and the brute force.
 
 use super::{Domain, MinImage};
+use rayon::prelude::*;
 
 /// Compressed (CSR) neighbour list: the neighbours of particle i are indices[offsets[i]..offsets[i+1]],
 /// excluding i itself, in ascending index order (so every loop over them is deterministic).
@@ -73,7 +74,7 @@ pub(crate) fn is_pair(
 /// overflowing or underflowing threshold).
 pub(crate) fn uniform_threshold(h: &[f64], kappa: f64) -> Option<f64> {
     let h0 = *h.first()?;
-    if !h.iter().all(|v| v.to_bits() == h0.to_bits()) {
+    if !h.par_iter().all(|v| v.to_bits() == h0.to_bits()) {
         return None;
     }
     let rc = kappa * (0.5 * h0 + 0.5 * h0);

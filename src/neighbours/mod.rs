@@ -204,26 +204,26 @@ fn prepare(
     assert!(n < u32::MAX as usize, "neighbour search: too many particles for u32 indices");
     assert!(kappa.is_finite() && kappa > 0.0, "neighbour search: kappa must be finite and > 0, got {kappa}");
 
-    let mut min = [f64::INFINITY; 2];
-    let mut max = [f64::NEG_INFINITY; 2];
-    let mut hmax = f64::NEG_INFINITY;
-    let mut outside: Option<NeighbourError> = None;
-    for i in 0..n {
-        let p = [x[i], y[i]];
-        if !(p[0].is_finite() && p[1].is_finite() && h[i].is_finite()) {
-            return Err(NeighbourError::NonFinite { particle: i });
-        }
-        hmax = hmax.max(h[i]);
-        for axis in 0..2 {
-            min[axis] = min[axis].min(p[axis]);
-            max[axis] = max[axis].max(p[axis]);
-            if let Some((lo, hi)) = domain.periodic[axis] {
-                if outside.is_none() && !(p[axis] >= lo && p[axis] < hi) {
-                    outside = Some(NeighbourError::OutsidePeriodicBox { particle: i, axis, value: p[axis] });
-                }
-            }
-        }
+    // In parallel, each answer independent of the split: the first
+    // non-finite particle, the extremes (exact in any order once every value
+    // is finite), the first particle outside a periodic box.
+    let finite = |i: usize| x[i].is_finite() && y[i].is_finite() && h[i].is_finite();
+    if let Some(i) = crate::par::first_where(n, |i| !finite(i)) {
+        return Err(NeighbourError::NonFinite { particle: i });
     }
+    let extremes = |v: &[f64]| {
+        v.par_iter()
+            .fold(|| (f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), &a| (lo.min(a), hi.max(a)))
+            .reduce(|| (f64::INFINITY, f64::NEG_INFINITY), |(a0, a1), (b0, b1)| (a0.min(b0), a1.max(b1)))
+    };
+    let ((x0, x1), (y0, y1)) = (extremes(x), extremes(y));
+    let (min, max) = ([x0, y0], [x1, y1]);
+    let hmax = h.par_iter().copied().reduce(|| f64::NEG_INFINITY, f64::max);
+    let inside = |axis: usize, v: f64| domain.periodic[axis].is_none_or(|(lo, hi)| v >= lo && v < hi);
+    let outside = crate::par::first_where(n, |i| !(inside(0, x[i]) && inside(1, y[i]))).map(|i| {
+        let axis = if inside(0, x[i]) { 1 } else { 0 };
+        NeighbourError::OutsidePeriodicBox { particle: i, axis, value: [x[i], y[i]][axis] }
+    });
     let support = kappa * hmax;
     for axis in 0..2 {
         if let Some((lo, hi)) = domain.periodic[axis] {

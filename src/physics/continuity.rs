@@ -12,12 +12,13 @@
 //! a wall compresses the wall particles and the pressure step pushes it back.
 
 use super::Ctx;
+use rayon::prelude::*;
 
 /// The volumes V_b = m_b/ρ_b of the pair terms, one division per particle
 /// instead of one per pair (it was the slowest instruction of this pass).
 pub fn volumes(mass: &[f64], rho: &[f64], out: &mut Vec<f64>) {
-    out.clear();
-    out.extend(mass.iter().zip(rho).map(|(m, r)| m / r));
+    out.resize(mass.len().min(rho.len()), 0.0);
+    out.par_iter_mut().zip(mass).zip(rho).for_each(|((o, m), r)| *o = m / r);
 }
 
 /// dρ/dt of particle `a` for the velocity field (u, v) and densities `rho`

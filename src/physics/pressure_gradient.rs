@@ -42,12 +42,13 @@
 
 use super::Ctx;
 use super::elastic_stress::corrected;
+use rayon::prelude::*;
 
 /// P/ρ̃² per particle, the factors of eq. 25's pair terms: one division per
 /// particle instead of one per pair.
 pub fn pressure_over_rho2(pressure: &[f64], rho_t: &[f64], out: &mut Vec<f64>) {
-    out.clear();
-    out.extend(pressure.iter().zip(rho_t).map(|(p, r)| p / (r * r)));
+    out.resize(pressure.len().min(rho_t.len()), 0.0);
+    out.par_iter_mut().zip(pressure).zip(rho_t).for_each(|((o, p), r)| *o = p / (r * r));
 }
 
 /// û of particle `a` (m/s), with the masses `mass` of the pair terms,
