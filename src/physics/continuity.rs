@@ -21,6 +21,15 @@ pub fn volumes(mass: &[f64], rho: &[f64], out: &mut Vec<f64>) {
     out.par_iter_mut().zip(mass).zip(rho).for_each(|((o, m), r)| *o = m / r);
 }
 
+/// (u_a − u_b)·∇_a W_ab of eq. 20's pair term, ∇_a W_ab = F_ab x_ab: the one
+/// expression of every pass that forms the density rate (this one and the
+/// fused passes of `density_diffusion` and `shifting`), so that they agree
+/// bit for bit.
+#[inline(always)]
+pub fn pair_divergence((ua, va): (f64, f64), (ub, vb): (f64, f64), (dx, dy): (f64, f64), f: f64) -> f64 {
+    (ua - ub) * dx * f + (va - vb) * dy * f
+}
+
 /// dρ/dt of particle `a` for the velocity field (u, v) and densities `rho`
 /// (kg/m³/s): the reference densities for the projection step, the carried
 /// densities for the weakly compressible one. `vol` is m/ρ of the same
@@ -47,8 +56,7 @@ pub fn density_rate(
         if !super::interacts(p, a, b) {
             continue;
         }
-        let (dx, dy) = c.pairs.sep_from(xa, b);
-        let div = (ua - u[b]) * dx * f + (va - v[b]) * dy * f;
+        let div = pair_divergence((ua, va), (u[b], v[b]), c.pairs.sep_from(xa, b), f);
         s += vol[b] * div;
     }
     rho[a] * s
@@ -67,8 +75,7 @@ fn plain_sum<const DIRECT: bool>(
     let mut s = 0.0;
     for (&b, &f) in c.nl.indices[row.clone()].iter().zip(&c.pairs.f[row]) {
         let b = b as usize;
-        let (dx, dy) = c.pairs.sep_in::<DIRECT>(xa, b);
-        let div = (ua - u[b]) * dx * f + (va - v[b]) * dy * f;
+        let div = pair_divergence((ua, va), (u[b], v[b]), c.pairs.sep_in::<DIRECT>(xa, b), f);
         s += vol[b] * div;
     }
     s

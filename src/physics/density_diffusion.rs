@@ -72,8 +72,8 @@ fn plain_sums<const DIRECT: bool>(
     let (mut div, mut diff) = (0.0, 0.0);
     for (&b, &f) in c.nl.indices[row.clone()].iter().zip(&c.pairs.f[row]) {
         let b = b as usize;
-        let (dx, dy) = c.pairs.sep_in::<DIRECT>(xa, b);
-        div += vol[b] * ((ua - u[b]) * dx * f + (va - v[b]) * dy * f);
+        let sep = c.pairs.sep_in::<DIRECT>(xa, b);
+        div += vol[b] * super::continuity::pair_divergence((ua, va), (u[b], v[b]), sep, f);
         diff += vol[b] * (rho[b] - rho_a) * f;
     }
     [div, diff]

@@ -210,8 +210,7 @@ fn sums<const PLAIN: bool, const DIRECT: bool, const RATE: bool>(
         gvx += vol * dv * wx;
         gvy += vol * dv * wy;
         if RATE {
-            // `continuity::density_rate`'s pair term, as it forms it.
-            let div = (ua - u[b]) * dx * f + (va - v[b]) * dy * f;
+            let div = super::continuity::pair_divergence((ua, va), (u[b], v[b]), (dx, dy), f);
             rate += vol_rho[b] * div;
         }
     }
