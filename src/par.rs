@@ -32,7 +32,6 @@ pub fn for_each_block2<A: Send, B: Send>(a: &mut [A], b: &mut [B], f: impl Fn(us
 }
 
 /// [`for_each_block`] over four arrays of the same length at once.
-#[allow(clippy::type_complexity)] // the four blocks
 pub fn for_each_block4<T: Send>([a, b, c, d]: [&mut [T]; 4], f: impl Fn(usize, [&mut [T]; 4]) + Sync) {
     let n = a.len();
     assert!(b.len() == n && c.len() == n && d.len() == n, "for_each_block4: lengths differ");
