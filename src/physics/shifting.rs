@@ -75,11 +75,7 @@ pub fn shift(
     if !c.p.is_fluid(a) {
         return [0.0; 4];
     }
-    let sums = match sp.clump_n {
-        // x⁴ as `powi` forms it, (x·x)·(x·x) (its 1·y is exact), unrolled.
-        4 => row_sums::<false>(c, sp, (vol, &[]), (u, v), a, row, |x| (x * x) * (x * x)),
-        n => row_sums::<false>(c, sp, (vol, &[]), (u, v), a, row, |x| powi(x, n)),
-    };
+    let sums = row_sums::<false>(c, sp, (vol, &[]), (u, v), a, row);
     sums.map_or([0.0; 4], |s| finish(c, sp, (fraction, dt), (u, v), a, &s))
 }
 
@@ -100,10 +96,7 @@ pub fn shift_with_density_rate(
     row: std::ops::Range<usize>,
 ) -> ([f64; 4], f64) {
     debug_assert!(c.pairs.is_plain(a), "row {a} is not plain");
-    let sums = match sp.clump_n {
-        4 => row_sums::<true>(c, sp, (vol, vol_rho), (u, v), a, row, |x| (x * x) * (x * x)),
-        n => row_sums::<true>(c, sp, (vol, vol_rho), (u, v), a, row, |x| powi(x, n)),
-    };
+    let sums = row_sums::<true>(c, sp, (vol, vol_rho), (u, v), a, row);
     // A plain row has no buffer neighbour: the sums are always there.
     let s = sums.expect("a plain row has no buffer neighbour");
     (finish(c, sp, (fraction, dt), (u, v), a, &s), rho[a] * s[6])
@@ -144,10 +137,28 @@ fn finish(
     [sx, sy, sx * gux + sy * guy, sx * gvx + sy * gvy]
 }
 
-/// [`sums`] of row `a`, specialised for its kind (`Pairs::is_plain`,
-/// `Pairs::is_direct`); `RATE`: with the density rate's sum (a plain row only).
+/// [`sums`] of row `a`, specialised for `clump_n` (x⁴ unrolled) and for the
+/// row's kind (`Pairs::is_plain`, `Pairs::is_direct`); `RATE`: with the
+/// density rate's sum (a plain row only).
 #[inline(always)]
 fn row_sums<const RATE: bool>(
+    c: &Ctx,
+    sp: &ShiftParams,
+    vols: (&[f64], &[f64]),
+    vel: (&[f64], &[f64]),
+    a: usize,
+    row: std::ops::Range<usize>,
+) -> Option<[f64; 7]> {
+    match sp.clump_n {
+        // x⁴ as `powi` forms it, (x·x)·(x·x) (its 1·y is exact), unrolled.
+        4 => kind_sums::<RATE>(c, sp, vols, vel, a, row, |x| (x * x) * (x * x)),
+        n => kind_sums::<RATE>(c, sp, vols, vel, a, row, |x| powi(x, n)),
+    }
+}
+
+/// [`sums`] of row `a` for its kind; `pow` is x ↦ x^clump_n.
+#[inline(always)]
+fn kind_sums<const RATE: bool>(
     c: &Ctx,
     sp: &ShiftParams,
     vols: (&[f64], &[f64]),
