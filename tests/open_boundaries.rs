@@ -124,7 +124,8 @@ fn pulsatile_inflow(decelerate: bool) {
         .collect();
     eprintln!("t = 0.25: Q / 2R0U - 1 at x = -0.010, 0.045, 0.100: {errs:+.4?}");
     for e in errs {
-        // Measured +0.42 %, −0.34 %, −0.36 %; the bound is 1 %.
+        // Measured +0.25 %, −0.35 %, −0.37 % (session 30; +0.47, −0.34, −0.35 % with
+        // the outlet's row means before); the bound is 1 %.
         assert!(e.abs() < 0.01, "{e:+.4}");
     }
     if !decelerate {

@@ -12,8 +12,9 @@
 //!   upstream end once that row has advanced one spacing.
 //! - outlet particles (`Kind::Outlet`) are Dirichlet rows P = 0 of the
 //!   pressure equation; their velocity is extrapolated with zero gradient
-//!   along x: each takes the mean velocity of the fluid in its row over the
-//!   last kernel support upstream of x_out. Fluid becomes outlet when it
+//!   along x: each takes the mean velocity, weighted by distance in y, of
+//!   the fluid within one spacing of its own y over the last kernel support
+//!   upstream of x_out. Fluid becomes outlet when it
 //!   crosses x_out; outlet particles are removed past the buffer's end and
 //!   their slots and ids are recycled for the inlet's new particles, so the
 //!   particle count stays bounded.
@@ -181,26 +182,53 @@ impl OpenBoundaries {
         if let Some(b) = &self.outlet {
             let n_rows = ((b.y[1] - b.y[0]) / b.dx).round().max(1.0) as usize;
             let row = |y: f64| (((y - b.y[0]) / b.dx).floor().max(0.0) as usize).min(n_rows - 1);
-            rows.sample(p, n_rows, |i| {
-                (p.is_fluid(i) && p.x[i] < b.x[0] && p.x[i] >= b.x[0] - b.strip && in_band(p.y[i], b.y, 0.0))
-                    .then(|| row(p.y[i]))
-            });
+            let in_strip =
+                |i: usize| p.is_fluid(i) && p.x[i] < b.x[0] && p.x[i] >= b.x[0] - b.strip && in_band(p.y[i], b.y, 0.0);
+            rows.sample(p, n_rows, |i| in_strip(i).then(|| row(p.y[i])));
             let mut vel = std::mem::take(&mut rows.out);
             if !rows.means(&mut vel) {
                 rows.out = vel;
                 return;
             }
-            // The buffer's particles move parallel to the axis: u from their
-            // row, v = 0. With the row's mean v as well, neighbouring rows of
-            // slightly different v drift into each other over the seconds a
-            // particle stays in the buffer near a flow reversal (the rigid
-            // pulsatile channel: a pair 0.27 Δx apart at t = 2.26 s, measured).
+            // The strip's (y, u), sorted by y (ties by index: deterministic).
+            let mut strip = std::mem::take(&mut rows.strip);
+            strip.clear();
+            strip.extend((0..p.len()).filter(|&i| in_strip(i)).map(|i| (p.y[i], p.u[i])));
+            strip.sort_by(|a, b| a.0.total_cmp(&b.0));
+            // The buffer's particles move parallel to the axis: u from the
+            // strip at their own y, v = 0. With the strip's mean v as well,
+            // neighbouring rows of slightly different v drift into each other
+            // over the seconds a particle stays in the buffer near a flow
+            // reversal (the rigid pulsatile channel: a pair 0.27 Δx apart at
+            // t = 2.26 s, measured).
+            //
+            // u is the tent-weighted mean u(y) = Σ_b φ(y − y_b) u_b / Σ_b φ,
+            // φ(s) = max(0, 1 − |s|/Δx), over the strip: a zero-gradient
+            // extrapolation along x that is continuous in y. The means per
+            // 1 mm row it replaces are a step function in y; next to shifted
+            // particles, which sit off the rows, they drove a column-to-column
+            // pressure mode before the outlet at small steps. Rigid pulsatile
+            // channel at Δt = 2.45 µs, mean pressure per 1 mm column over
+            // 0.03–0.05 s, largest |P_i − (P_{i−1} + P_{i+1})/2| over the last
+            // 15 mm: 0.10–0.12 Pa with row means, 0.03–0.04 Pa with this, 0.01 Pa
+            // without shifting. A particle with no strip particle within Δx
+            // keeps its row's mean.
             for i in 0..p.len() {
                 if p.kind[i] == Kind::Outlet as u32 {
-                    [p.u[i], p.v[i]] = [vel[row(p.y[i])], 0.0];
+                    let y = p.y[i];
+                    let lo = strip.partition_point(|s| s.0 <= y - b.dx);
+                    let (mut su, mut sw) = (0.0, 0.0);
+                    for &(yb, ub) in strip[lo..].iter().take_while(|s| s.0 < y + b.dx) {
+                        let w = 1.0 - (y - yb).abs() / b.dx;
+                        su += w * ub;
+                        sw += w;
+                    }
+                    p.u[i] = if sw > 0.0 { su / sw } else { vel[row(y)] };
+                    p.v[i] = 0.0;
                 }
             }
             rows.out = vel;
+            rows.strip = strip;
         }
     }
 
@@ -326,6 +354,8 @@ pub struct RowSums {
     sum: Vec<[f64; 2]>,
     /// The outlet's row velocities.
     out: Vec<f64>,
+    /// The outlet strip's (y, u), sorted by y.
+    strip: Vec<(f64, f64)>,
 }
 
 impl RowSums {
@@ -484,6 +514,25 @@ mod tests {
                 assert_eq!(p.u[i], 1.0);
             }
         }
+    }
+
+    #[test]
+    fn the_outlet_takes_the_strip_s_u_continuously_in_y() {
+        let (ob, mut p) = channel(1.0);
+        for i in 0..p.len() {
+            if p.is_fluid(i) {
+                p.u[i] = if p.y[i] < 1.0 { 0.3 } else { 0.7 };
+            }
+        }
+        // Outlet particles of the lower row moved off it, to y = 1.0 and 0.75:
+        // the tent-weighted means of the two rows, where row means gave 0.7 and 0.3.
+        let outlet: Vec<usize> = (0..p.len()).filter(|&i| p.kind[i] == Kind::Outlet as u32 && p.y[i] < 1.0).collect();
+        let (a, b) = (outlet[0], outlet[1]);
+        (p.y[a], p.y[b]) = (1.0, 0.75);
+        ob.impose(&mut p, 0.0, &[], &mut RowSums::default());
+        assert!((p.u[a] - 0.5).abs() < 1e-15, "{}", p.u[a]);
+        assert!((p.u[b] - (0.75 * 0.3 + 0.25 * 0.7)).abs() < 1e-15, "{}", p.u[b]);
+        assert_eq!((p.v[a], p.v[b]), (0.0, 0.0));
     }
 
     #[test]
