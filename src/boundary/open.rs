@@ -496,14 +496,20 @@ mod tests {
         assert!((q - 2.0).abs() < 1e-12, "{q}");
     }
 
-    #[test]
-    fn the_outlet_copies_the_upstream_rows() {
-        let (ob, mut p) = channel(1.0);
+    /// The channel's fluid with u = 0.3 in its lower row and 0.7 in its upper one.
+    fn two_fluid_rows(mut p: Particles) -> Particles {
         for i in 0..p.len() {
             if p.is_fluid(i) {
                 p.u[i] = if p.y[i] < 1.0 { 0.3 } else { 0.7 };
             }
         }
+        p
+    }
+
+    #[test]
+    fn the_outlet_copies_the_upstream_rows() {
+        let (ob, p) = channel(1.0);
+        let mut p = two_fluid_rows(p);
         ob.impose(&mut p, 0.0, &[], &mut RowSums::default());
         for i in 0..p.len() {
             if p.kind[i] == Kind::Outlet as u32 {
@@ -518,12 +524,8 @@ mod tests {
 
     #[test]
     fn the_outlet_takes_the_strip_s_u_continuously_in_y() {
-        let (ob, mut p) = channel(1.0);
-        for i in 0..p.len() {
-            if p.is_fluid(i) {
-                p.u[i] = if p.y[i] < 1.0 { 0.3 } else { 0.7 };
-            }
-        }
+        let (ob, p) = channel(1.0);
+        let mut p = two_fluid_rows(p);
         // Outlet particles of the lower row moved off it, to y = 1.0 and 0.75:
         // the tent-weighted means of the two rows, where row means gave 0.7 and 0.3.
         let outlet: Vec<usize> = (0..p.len()).filter(|&i| p.kind[i] == Kind::Outlet as u32 && p.y[i] < 1.0).collect();
