@@ -190,11 +190,13 @@ impl OpenBoundaries {
                 rows.out = vel;
                 return;
             }
-            // The strip's (y, u), sorted by y (ties by index: deterministic).
+            // The strip's (y, index, u), sorted by y, ties by index: deterministic,
+            // and unstable, which sorts in place (a stable sort allocates beyond a
+            // few hundred entries).
             let mut strip = std::mem::take(&mut rows.strip);
             strip.clear();
-            strip.extend((0..p.len()).filter(|&i| in_strip(i)).map(|i| (p.y[i], p.u[i])));
-            strip.sort_by(|a, b| a.0.total_cmp(&b.0));
+            strip.extend((0..p.len()).filter(|&i| in_strip(i)).map(|i| (p.y[i], i as u32, p.u[i])));
+            strip.sort_unstable_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
             // The buffer's particles move parallel to the axis: u from the
             // strip at their own y, v = 0. With the strip's mean v as well,
             // neighbouring rows of slightly different v drift into each other
@@ -218,7 +220,7 @@ impl OpenBoundaries {
                     let y = p.y[i];
                     let lo = strip.partition_point(|s| s.0 <= y - b.dx);
                     let (mut su, mut sw) = (0.0, 0.0);
-                    for &(yb, ub) in strip[lo..].iter().take_while(|s| s.0 < y + b.dx) {
+                    for &(yb, _, ub) in strip[lo..].iter().take_while(|s| s.0 < y + b.dx) {
                         let w = 1.0 - (y - yb).abs() / b.dx;
                         su += w * ub;
                         sw += w;
@@ -354,8 +356,8 @@ pub struct RowSums {
     sum: Vec<[f64; 2]>,
     /// The outlet's row velocities.
     out: Vec<f64>,
-    /// The outlet strip's (y, u), sorted by y.
-    strip: Vec<(f64, f64)>,
+    /// The outlet strip's (y, index, u), sorted by y and index.
+    strip: Vec<(f64, u32, f64)>,
 }
 
 impl RowSums {
