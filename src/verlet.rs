@@ -80,9 +80,7 @@ impl VerletList {
                 }
                 Err(e) => {
                     self.valid = false;
-                    out.offsets.clear();
-                    out.offsets.push(0);
-                    out.indices.clear();
+                    out.reset();
                     return Err(e);
                 }
             }

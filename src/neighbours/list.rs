@@ -38,7 +38,7 @@ impl NeighbourList {
     }
 
     /// Empties the list to zero rows (used after a refused search).
-    pub(super) fn reset(&mut self) {
+    pub fn reset(&mut self) {
         self.offsets.clear();
         self.offsets.push(0);
         self.indices.clear();
