@@ -126,10 +126,14 @@ impl OpenBoundaries {
     pub fn inlet_shape(&self, p: &Particles, rows: &mut RowSums, shape: &mut Vec<f64>) {
         shape.clear();
         let Some(b) = self.inlet.as_ref().filter(|b| b.follow_fluid) else { return };
-        rows.sample(p, b.profile.rows(), |i| {
-            (p.is_fluid(i) && p.x[i] >= b.x[1] && p.x[i] < b.x[1] + b.strip && in_band(p.y[i], b.y, 0.0))
-                .then(|| b.profile.row(p.y[i]))
-        });
+        rows.sample(
+            b.profile.rows(),
+            (0..p.len())
+                .filter(|&i| {
+                    p.is_fluid(i) && p.x[i] >= b.x[1] && p.x[i] < b.x[1] + b.strip && in_band(p.y[i], b.y, 0.0)
+                })
+                .map(|i| (b.profile.row(p.y[i]), p.u[i])),
+        );
         if !rows.means(shape) {
             shape.resize(b.profile.rows(), 0.0);
             return;
@@ -184,18 +188,19 @@ impl OpenBoundaries {
             let row = |y: f64| (((y - b.y[0]) / b.dx).floor().max(0.0) as usize).min(n_rows - 1);
             let in_strip =
                 |i: usize| p.is_fluid(i) && p.x[i] < b.x[0] && p.x[i] >= b.x[0] - b.strip && in_band(p.y[i], b.y, 0.0);
-            rows.sample(p, n_rows, |i| in_strip(i).then(|| row(p.y[i])));
-            let mut vel = std::mem::take(&mut rows.out);
-            if !rows.means(&mut vel) {
-                rows.out = vel;
-                return;
-            }
-            // The strip's (y, index, u), sorted by y, ties by index: deterministic,
-            // and unstable, which sorts in place (a stable sort allocates beyond a
-            // few hundred entries).
+            // The strip's (y, index, u), in index order; its row sums; then
+            // sorted by y, ties by index: deterministic, and unstable, which
+            // sorts in place (a stable sort allocates beyond a few hundred entries).
             let mut strip = std::mem::take(&mut rows.strip);
             strip.clear();
             strip.extend((0..p.len()).filter(|&i| in_strip(i)).map(|i| (p.y[i], i as u32, p.u[i])));
+            rows.sample(n_rows, strip.iter().map(|&(y, _, u)| (row(y), u)));
+            let mut vel = std::mem::take(&mut rows.out);
+            if !rows.means(&mut vel) {
+                rows.out = vel;
+                rows.strip = strip;
+                return;
+            }
             strip.sort_unstable_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
             // The buffer's particles move parallel to the axis: u from the
             // strip at their own y, v = 0. With the strip's mean v as well,
@@ -361,16 +366,14 @@ pub struct RowSums {
 }
 
 impl RowSums {
-    /// Σ u and the count per row over the particles `row_of` places in a row, in index order.
-    fn sample(&mut self, p: &Particles, rows: usize, row_of: impl Fn(usize) -> Option<usize>) {
+    /// Σ u and the count per row over `items`, (row, u) in the order given (index order).
+    fn sample(&mut self, rows: usize, items: impl Iterator<Item = (usize, f64)>) {
         self.sum.clear();
         self.sum.resize(rows, [0.0; 2]);
-        for i in 0..p.len() {
-            if let Some(j) = row_of(i) {
-                let s = &mut self.sum[j];
-                s[0] += p.u[i];
-                s[1] += 1.0;
-            }
+        for (j, u) in items {
+            let s = &mut self.sum[j];
+            s[0] += u;
+            s[1] += 1.0;
         }
     }
 
