@@ -168,7 +168,11 @@ impl Simulation {
             difference_gradient: case.pressure.gradient == crate::case::model::GradientSpec::Difference,
             neighbour_skin: case.particles.neighbour_skin,
             multirate: case.time.multirate,
-            free_surface: case.pressure.free_surface.then_some(case.pressure.free_surface_fraction),
+            free_surface: case.pressure.free_surface.then_some(crate::physics::free_surface::FluidSurface {
+                fraction: case.pressure.free_surface_fraction,
+                renormalised_below: case.pressure.renormalised_below,
+                hydrostatic_rows: case.pressure.hydrostatic_rows,
+            }),
             extrapolated_walls: case.walls.pressure == crate::case::model::WallPressureSpec::Extrapolated,
             clamp_negative: case.pressure.clamp_negative,
         };

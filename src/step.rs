@@ -15,6 +15,7 @@ use crate::pairs::{Pairs, gather, gather_unless, gather2};
 use crate::par;
 use crate::particles::{Kind, Particles};
 use crate::physics::body_force::BodyForce;
+use crate::physics::free_surface::FluidSurface;
 use crate::physics::solid_momentum::{self, Formulation, SolidNumerics, TlGradient};
 use crate::physics::{
     Ctx, continuity, density_diffusion, density_relaxation, elastic_stress, free_surface, fsi, poisson,
@@ -49,9 +50,9 @@ pub struct StepSettings {
     /// is the fluid's (solids alone: `max_substeps` elastic steps), the
     /// solids take `substeps` sub-steps of it.
     pub multirate: bool,
-    /// Free surfaces in the fluid (`physics::free_surface`): the threshold of
-    /// θ/θ0 below which a fluid particle's PPE row is P = 0 (None: none).
-    pub free_surface: Option<f64>,
+    /// Free surfaces in the fluid (`physics::free_surface`): the thresholds of
+    /// θ/θ0 and the hydrostatic rows (None: none).
+    pub free_surface: Option<FluidSurface>,
     /// Rigid walls' PPE rows extrapolate the fluid's pressure with the body
     /// force (`boundary::walls`, `[walls] pressure = "extrapolated"`) instead
     /// of being rows of the fluid's own equation.
@@ -87,6 +88,8 @@ pub struct Scratch {
     free: Vec<bool>,
     /// The dry walls of `free_surface::mark`.
     dry: Vec<bool>,
+    /// Fluid rows that take the renormalised gradient (`free_surface::mark`).
+    near: Vec<bool>,
     u_hat: Vec<[f64; 2]>,
     shift: Vec<[f64; 4]>,
     /// Total-Lagrangian solids: B, F, the first Piola–Kirchhoff and the Cauchy stress.
@@ -516,7 +519,7 @@ impl Stepper {
             let _g = tracing::info_span!("free_surface").entered();
             s.free.resize(n, false);
             let c = Ctx { p, nl: &self.nl, pairs: &self.pairs };
-            free_surface::mark(&c, coupled, fluid_surface, g_now, &mut s.dry, &mut s.free);
+            free_surface::mark(&c, coupled, fluid_surface, g_now, &mut s.dry, (&mut s.free, &mut s.near));
         }
         {
             let _g = tracing::info_span!("continuity").entered();
@@ -657,6 +660,19 @@ impl Stepper {
                     p.p[i] = 0.0;
                 }
             }
+            if fluid_surface.is_some_and(|f| f.hydrostatic_rows) {
+                // The fluid's rows act on P − ρ0 g·x (free_surface::hydrostatic_source).
+                let pairs = &self.pairs;
+                par::for_each_block(&mut s.rhs, |i0, rs| {
+                    for (a, r) in (i0..).zip(rs.iter_mut()) {
+                        if p.is_fluid(a) && !s.dirichlet[a] {
+                            let row = nl.offsets[a] as usize..nl.offsets[a + 1] as usize;
+                            let (nb, cf) = (&nl.indices[row.clone()], &s.coeff[row]);
+                            *r += free_surface::hydrostatic_source(pairs, nb, cf, p.rho0[a], g_now, a);
+                        }
+                    }
+                });
+            }
             if self.settings.open.inlet.is_some() {
                 // Inlet rows: the pressure gradient of the imposed acceleration (open.rs).
                 let open = &self.settings.open;
@@ -730,7 +746,7 @@ impl Stepper {
             let pr2 = &s.pr2;
             let difference = self.settings.difference_gradient;
             // The fluid's free-surface rows (set in the pressure phase; projection only).
-            let surface = (self.settings.free_surface.is_some() && eos.is_none()).then_some(&s.free[..]);
+            let surface = (self.settings.free_surface.is_some() && eos.is_none()).then_some((&s.free[..], &s.near[..]));
             gather(&self.nl, &mut s.u_hat, |a, row| {
                 if c.p.fixed[a] != 0 || (tl && c.p.is_solid(a) && !coupled) {
                     [0.0, 0.0]
@@ -740,7 +756,8 @@ impl Stepper {
                     pressure_gradient::pressure_velocity(&c, None, (&c.p.mass, pr2), (pr, rho_t), dt, a, row)
                 } else if c.p.is_solid(a) {
                     pressure_gradient::pressure_velocity(&c, Some(lmat), (&c.p.mass, pr2), (pr, rho_t), dt, a, row)
-                } else if let Some(free) = surface.filter(|f| c.p.is_fluid(a) && f[a]) {
+                } else if let Some((free, _)) = surface.filter(|(_, near)| c.p.is_fluid(a) && near[a]) {
+                    // The surface rows and those below it (free_surface, module docs).
                     pressure_gradient::pressure_velocity_surface(&c, &c.p.mass, pr, rho_t, free, dt, a, row)
                 } else if c.p.is_fluid(a) && difference {
                     pressure_gradient::pressure_velocity_difference(&c, &c.p.mass, pr, rho_t, dt, a, row)

@@ -314,6 +314,14 @@ fn free_surface_fraction_out_of_range() {
 }
 
 #[test]
+fn renormalised_below_out_of_range() {
+    let src = GATE.replace("free_surface = true", "free_surface = true\nrenormalised_below = -0.5");
+    let e = error_of(&src);
+    assert!(e.starts_with("bad.toml") && e.contains("`pressure.renormalised_below`"), "{e}");
+    assert!(e.contains("is -0.5; expected 0 ≤ fraction ≤ 1"), "{e}");
+}
+
+#[test]
 fn a_free_surface_refuses_shifting_and_density_relaxation() {
     let src = GATE.replace("[output]", "[shifting]\ncoefficient = 0.5\n\n[output]");
     let e = error_of(&src);

@@ -79,11 +79,11 @@ fn row_pressure(sim: &Simulation, y: f64, hgt: f64) -> (f64, f64) {
 }
 
 /// Over 0.1 s the column keeps ρ g (H − y) to 1 % of ρ g H, with H the top
-/// row (its P = 0 row), and moves at less than 5 mm/s, 0.5 % of the free
-/// fall over that time (measured: 4.0 mm/s at h = 1.2 Δx, as here; 1.1 mm/s at
-/// h = Δx; the largest speeds are the surface's corners at the walls). Longer runs are not stable yet: the surface's corner at a wall
-/// creeps into the wall (−4 mm/s by 0.22 s) and the run blows up at 0.26 s
-/// (measured at h = Δx; README, Status).
+/// row (its P = 0 row), and moves at less than 0.5 mm/s, 0.05 % of the free
+/// fall over that time (measured: 0.041 mm/s at h = 1.2 Δx, as here, with
+/// the hydrostatic rows and the renormalised rows below the surface of
+/// physics/free_surface.rs; 4.0 mm/s without them, the surface's corners
+/// drawn into the walls). Longer runs: `the_column_stays_at_rest_for_0_3_s`.
 #[test]
 fn a_column_at_rest_keeps_the_hydrostatic_pressure() {
     let mut sim = build(&column("extrapolated"));
@@ -101,12 +101,45 @@ fn a_column_at_rest_keeps_the_hydrostatic_pressure() {
     }
     let speed = sim.max_speed();
     println!("largest speed after 0.1 s: {speed:.3e} m/s");
-    assert!(speed < 5e-3, "the column moves at {speed} m/s");
+    assert!(speed < 5e-4, "the column moves at {speed} m/s");
+}
+
+/// Largest speed (m/s) and closest pair over Δx of the column over `t_end`.
+fn at_rest_over(src: &str, t_end: f64) -> (f64, f64) {
+    let mut sim = build(src);
+    let (mut fastest, mut closest) = (0.0f64, f64::INFINITY);
+    sim.advance_to(t_end, |s| {
+        fastest = fastest.max(s.max_speed());
+        closest = closest.min(s.closest_pair());
+    })
+    .expect("runs");
+    (fastest, closest)
+}
+
+/// The column at rest over 0.3 s (750 steps): its fastest particle stays
+/// under 0.2 mm/s and no pair closes to 0.99 Δx (measured: 0.045 mm/s at
+/// most, the closest pair 0.9955 Δx). Without the hydrostatic rows and the
+/// renormalised rows below the surface (`hydrostatic_rows = false`,
+/// `renormalised_below = 0.9`, the rows before them) the same column moves
+/// at over 10 mm/s by then (measured: 69 mm/s, the closest pair 0.012 Δx).
+/// Beyond about 0.4 s a mode of alternate columns grows from the floor's
+/// corners (0.32 mm/s at 0.5 s, a blow-up at 0.96 s; README, Status).
+#[test]
+fn the_column_stays_at_rest_for_0_3_s() {
+    let src = column("extrapolated");
+    let (fast, close) = at_rest_over(&src, 0.3);
+    println!("largest speed over 0.3 s: {fast:.3e} m/s, closest pair {close:.4} Δx");
+    assert!(fast < 2e-4 && close > 0.99, "the column moves at {fast} m/s, closest pair {close} Δx");
+    let old =
+        src.replace("free_surface = true", "free_surface = true\nhydrostatic_rows = false\nrenormalised_below = 0.9");
+    let (fast, close) = at_rest_over(&old, 0.3);
+    println!("without the hydrostatic and renormalised rows: {fast:.3e} m/s, closest pair {close:.4} Δx");
+    assert!(fast > 1e-2, "the plain rows move the column at only {fast} m/s");
 }
 
 /// The walls' pressure under the column after its first step: extrapolated,
 /// the hydrostatic field continued into the wall to within 1 % of ρ g H
-/// (measured 0.74 %); as rows of the fluid's equation it falls off across
+/// (measured 0.00 %, 0.74 % without the hydrostatic rows); as rows of the fluid's equation it falls off across
 /// the wall (measured 28 %), the reason for the `extrapolated` option
 /// (boundary/walls.rs). The weakly compressible step's explicit
 /// extrapolation, from the hydrostatic start, also within 1 % (measured 0.05 %).

@@ -615,6 +615,17 @@ impl Validator<'_> {
                     format!("is {f}; expected 0 < fraction < 1 (0.9 marks the first row of a flat surface)"),
                 ));
             }
+            let r = pr.renormalised_below;
+            if !(0.0..=1.0).contains(&r) {
+                return Err(self.err(
+                    top("pressure"),
+                    "renormalised_below",
+                    format!(
+                        "is {r}; expected 0 ≤ fraction ≤ 1 (0.999 takes the first two rows of a flat surface; \
+                         at most free_surface_fraction, the surface rows alone)"
+                    ),
+                ));
+            }
             if alpha > 0.0 {
                 return Err(self.err(
                     top("pressure"),

@@ -15,6 +15,33 @@
 //! On a flat surface of a square lattice (quintic kernel, h = 1.2 Δx) the
 //! rows below it have θ/θ0 = 0.733, 0.973, 0.9999: 0.9 marks the first row
 //! alone; a corner has 0.537 (`tests::lattice_rows_below_a_flat_surface`).
+//!
+//! A liquid at rest is an exact solution of the discrete equations, which it
+//! is not with the plain rows: the Laplacian of eq. 23 applied to a linear
+//! field φ, Σ_b B_ab (φ_a − φ_b) = −(2/ρ) ∇φ·Σ_b V_b ∇_a W_ab, vanishes only
+//! where the support is full. Below a surface it does not, so the hydrostatic
+//! field P_h = ρ0 g·x + C is not a solution of rows with no source, and eq.
+//! 25's sum, P_a Σ_b V_b ∇_a W_ab ≠ 0, pushes the truncated rows out. Two
+//! changes, both on by default with a free surface:
+//! - the fluid's rows take the Laplacian of P_h as a source
+//!   ([`hydrostatic_source`]): the rows act on P − P_h, whose continuous
+//!   Laplacian is that of P (∇²P_h = 0 for a uniform body force), and P_h
+//!   solves them exactly (`[pressure] hydrostatic_rows`);
+//! - the rows below the surface whose θ/θ0 is under `renormalised_below`
+//!   (0.999: the second row of a flat surface) take the renormalised
+//!   difference gradient, exact for a linear pressure, as the surface rows do
+//!   (`pressure_gradient::pressure_velocity_surface`).
+//!
+//! Measured on a 3 cm column at rest (`tests/free_surface.rs`, h = 1.2 Δx,
+//! extrapolated walls, cg): its fastest particle moved at 3.9, 13, 52 and
+//! 64 mm/s at 0.08, 0.18, 0.28 and 0.48 s with neither, the surface's row
+//! lifting (+1.9 mm/s at 0.01 s, row 2 at 0.2 Pa over hydrostatic) and its
+//! corners drawn into the side walls; with the source alone 1.3, 0.84, 0.88
+//! and 1.2 mm/s; with both 0.04, 0.02, 0.02 and 0.21 mm/s, the closest pair
+//! 0.993 Δx or more. The renormalised rows alone made it worse (18 mm/s at
+//! 0.18 s). What remains then starts at the floor's corners: a mode of
+//! alternate columns in the rows just above the floor, growing about e-fold
+//! per 0.05 s from 0.35 s (1 mm/s at 0.55 s, blow-up at 0.96 s).
 
 use super::{Ctx, interacts};
 use crate::kernel;
@@ -53,51 +80,100 @@ pub fn volume_fraction_ratio(c: &Ctx, theta0: f64, skip: &[bool], a: usize, row:
     s / theta0
 }
 
+/// A free surface of the fluid (`[pressure] free_surface`, module docs).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct FluidSurface {
+    /// θ/θ0 below which a fluid row is a surface row P = 0 (`free_surface_fraction`).
+    pub fraction: f64,
+    /// θ/θ0 below which a fluid row takes the renormalised gradient (`renormalised_below`).
+    pub renormalised_below: f64,
+    /// The fluid's rows take the Laplacian of the hydrostatic field as a source (`hydrostatic_rows`).
+    pub hydrostatic_rows: bool,
+}
+
+/// Default of `[pressure] renormalised_below`: the first two rows of a flat surface.
+pub const RENORMALISED_BELOW: f64 = 0.999;
+
+/// The source of fluid row `a` for the hydrostatic field P_h = ρ0_a g·x:
+/// Σ_b B_ab (P_h,a − P_h,b) = ρ0_a Σ_b B_ab g·(x_a − x_b), with the row's
+/// coefficients `coeff` (those the solver gets, dry walls zeroed) over its
+/// neighbours `neighbours` (module docs). Zero where the support is full and
+/// the lattice regular.
+pub fn hydrostatic_source(
+    pairs: &crate::pairs::Pairs,
+    neighbours: &[u32],
+    coeff: &[f64],
+    rho0: f64,
+    g: [f64; 2],
+    a: usize,
+) -> f64 {
+    let mut s = 0.0;
+    for (&b, &c) in neighbours.iter().zip(coeff) {
+        let (dx, dy) = pairs.sep(a, b as usize);
+        s += c * (g[0] * dx + g[1] * dy);
+    }
+    rho0 * s
+}
+
 /// Rows per task of [`mark`] (fixed: the split never depends on the thread count).
 const MARK_ROWS: usize = 256;
 
 /// Marks the Dirichlet rows P = 0 of free surfaces in `free`: with a fluid
-/// free surface (threshold `fluid`), first the dry walls ([`dry_wall`], into
+/// free surface (`fluid`), first the dry walls ([`dry_wall`], into
 /// `dry`), then the fluid particles whose θ/θ0, dry walls left out, is below
-/// the threshold (a wall above the surface fills the support of the
+/// `fluid.fraction`, and in `near` those below `fluid.renormalised_below` or
+/// on the surface (a wall above the surface fills the support of the
 /// surface's corner particle as the fluid would: counted, it kept that
 /// particle off the surface, and the corner fell at half the hydrostatic
 /// gradient); with coupled solids, their faces to void ([`SOLID_FRACTION`]).
 /// A row's θ reads no mark but the dry walls', so the rows are marked in
 /// parallel, each from the same values as in any order.
-pub fn mark(c: &Ctx, coupled: bool, fluid: Option<f64>, g: [f64; 2], dry: &mut Vec<bool>, free: &mut [bool]) {
+pub fn mark(
+    c: &Ctx,
+    coupled: bool,
+    fluid: Option<FluidSurface>,
+    g: [f64; 2],
+    dry: &mut Vec<bool>,
+    (free, near): (&mut [bool], &mut Vec<bool>),
+) {
     let p = c.p;
     let nl = c.nl;
     let wall = crate::particles::Kind::Wall as u32;
     dry.clear();
     dry.resize(free.len(), false);
+    near.clear();
+    near.resize(free.len(), false);
     if fluid.is_some() {
         gather(nl, dry, |i, row| p.kind[i] == wall && dry_wall(c, g, i, row));
     }
     let dry = &dry[..];
-    free.par_chunks_mut(MARK_ROWS).enumerate().for_each(|(blk, out)| {
-        // θ0 of the last (spacing, h) met in this block.
-        let mut theta0 = (f64::NAN, f64::NAN, 1.0);
-        for (i, f) in (blk * MARK_ROWS..).zip(out.iter_mut()) {
-            let threshold = if p.kind[i] == wall {
-                *f = dry[i];
-                continue;
-            } else if coupled && p.is_solid(i) && p.fixed[i] == 0 {
-                SOLID_FRACTION
-            } else if let (Some(f), true) = (fluid, p.is_fluid(i)) {
-                f
-            } else {
-                *f = false;
-                continue;
-            };
-            let sdx = (p.mass[i] / p.rho0[i]).sqrt();
-            if (sdx, p.h[i]) != (theta0.0, theta0.1) {
-                theta0 = (sdx, p.h[i], super::density_relaxation::lattice_volume_fraction(sdx, p.h[i]));
+    free.par_chunks_mut(MARK_ROWS).zip(near.par_chunks_mut(MARK_ROWS)).enumerate().for_each(
+        |(blk, (out, out_near))| {
+            // θ0 of the last (spacing, h) met in this block.
+            let mut theta0 = (f64::NAN, f64::NAN, 1.0);
+            for ((i, f), nr) in (blk * MARK_ROWS..).zip(out.iter_mut()).zip(out_near.iter_mut()) {
+                let (threshold, renormalised) = if p.kind[i] == wall {
+                    *f = dry[i];
+                    continue;
+                } else if coupled && p.is_solid(i) && p.fixed[i] == 0 {
+                    (SOLID_FRACTION, f64::NEG_INFINITY)
+                } else if let (Some(s), true) = (fluid, p.is_fluid(i)) {
+                    (s.fraction, s.renormalised_below)
+                } else {
+                    *f = false;
+                    continue;
+                };
+                let sdx = (p.mass[i] / p.rho0[i]).sqrt();
+                if (sdx, p.h[i]) != (theta0.0, theta0.1) {
+                    theta0 = (sdx, p.h[i], super::density_relaxation::lattice_volume_fraction(sdx, p.h[i]));
+                }
+                let row = nl.offsets[i] as usize..nl.offsets[i + 1] as usize;
+                let ratio = volume_fraction_ratio(c, theta0.2, dry, i, row);
+                *f = ratio < threshold;
+                *nr = p.is_fluid(i) && (*f || ratio < renormalised);
             }
-            let row = nl.offsets[i] as usize..nl.offsets[i + 1] as usize;
-            *f = volume_fraction_ratio(c, theta0.2, dry, i, row) < threshold;
-        }
-    });
+        },
+    );
 }
 
 /// Whether wall particle `w` is dry: above every liquid particle in its
