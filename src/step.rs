@@ -46,6 +46,9 @@ pub struct StepSettings {
     pub difference_gradient: bool,
     /// Skin of the neighbour list as a fraction of the support (`verlet`; 0: off).
     pub neighbour_skin: f64,
+    /// Positions by symplectic Euler, x^{n+1} = xⁿ + Δt u^{n+1}, instead of
+    /// seed eq. 27's central difference (`[time] positions`).
+    pub symplectic_positions: bool,
     /// Multi-rate stepping of total-Lagrangian solids (`multirate`): the step
     /// is the fluid's (solids alone: `max_substeps` elastic steps), the
     /// solids take `substeps` sub-steps of it.
@@ -735,7 +738,8 @@ impl Stepper {
         }
 
         // 5. Correction: û (eq. 25), u^{n+1} = ũ + û (eq. 26), positions by the
-        //    central difference from xⁿ (eq. 27). The density field records
+        //    central difference from xⁿ (eq. 27; or symplectic Euler,
+        //    `[time] positions`). The density field records
         //    ρ0 + Δt dρ/dt(u^{n+1}) (eq. 20): the compression the corrected
         //    velocity still carries, i.e. the divergence error of the projection.
         {
@@ -823,14 +827,21 @@ impl Stepper {
             {
                 let (u_t, v_t, base, drho, diffusion) = (&s.u_t, &s.v_t, &s.rho_base, &s.drho, &s.diffusion);
                 let (kind, solid) = (&p.kind, Kind::Solid as u32);
+                // The weight of uⁿ in the position update: ½ for eq. 27, 0 for symplectic Euler.
+                let w_old = if self.settings.symplectic_positions { 0.0 } else { 0.5 };
                 par::for_each_block4([&mut p.x, &mut p.y, &mut p.u, &mut p.v], |i0, [xs, ys, us, vs]| {
                     for k in 0..xs.len() {
                         let i = i0 + k;
                         if tl && kind[i] == solid {
                             continue;
                         }
-                        xs[k] += 0.5 * dt * (us[k] + u_t[i]);
-                        ys[k] += 0.5 * dt * (vs[k] + v_t[i]);
+                        if w_old == 0.0 {
+                            xs[k] += dt * u_t[i];
+                            ys[k] += dt * v_t[i];
+                        } else {
+                            xs[k] += w_old * dt * (us[k] + u_t[i]);
+                            ys[k] += w_old * dt * (vs[k] + v_t[i]);
+                        }
                         us[k] = u_t[i];
                         vs[k] = v_t[i];
                     }

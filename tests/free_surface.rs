@@ -205,3 +205,22 @@ fn wcsph_starts_at_the_density_of_its_initial_pressure() {
     );
     assert!(speeds[0] < 0.3 * speeds[1], "{speeds:?}");
 }
+
+/// `[time] positions = "symplectic"` (x^{n+1} = xⁿ + Δt u^{n+1}) against seed
+/// eq. 27's central difference on the column at rest over 0.8 s (2000
+/// steps). With the forces of xⁿ the central update amplifies an undamped
+/// oscillation of frequency ω at a rate ω²Δt/4 (case/model.rs,
+/// `PositionUpdate`); in this column a mode of alternate columns grows from
+/// the floor's corners from about 0.4 s. Symplectic: under 0.2 mm/s
+/// (measured 0.070 mm/s at most, the closest pair 0.98 Δx); central: over
+/// 2 mm/s (measured 79 mm/s, the closest pair 0.19 Δx).
+#[test]
+fn symplectic_positions_keep_the_column_at_rest_longer() {
+    let src = column("extrapolated").replace("t_end = 0.1", "t_end = 0.8");
+    let sym = src.replace("t_end = 0.8", "t_end = 0.8\npositions = \"symplectic\"");
+    let (fast_sym, close_sym) = at_rest_over(&sym, 0.8);
+    let (fast, close) = at_rest_over(&src, 0.8);
+    println!("over 0.8 s: symplectic {fast_sym:.3e} m/s ({close_sym:.4} Δx), central {fast:.3e} m/s ({close:.4} Δx)");
+    assert!(fast_sym < 2e-4, "symplectic: the column moves at {fast_sym} m/s");
+    assert!(fast > 2e-3, "central: the column moves at only {fast} m/s");
+}

@@ -447,6 +447,25 @@ pub struct TimeSpec {
     /// Multi-rate: at most this many solid sub-steps per step (caps the step
     /// at `max_substeps` elastic steps; default: no cap). Ignored single-rate.
     pub max_substeps: Option<u32>,
+    /// How the correction moves the particles: `"central"` (seed eq. 27,
+    /// x^{n+1} = xⁿ + Δt (uⁿ + u^{n+1})/2, default) or `"symplectic"`
+    /// (x^{n+1} = xⁿ + Δt u^{n+1}); README, *Choices made*.
+    #[serde(default)]
+    pub positions: PositionUpdate,
+}
+
+/// `[time] positions`: the position update of the correction (step.rs).
+#[derive(Clone, Copy, Debug, Default, Deserialize, PartialEq, Eq)]
+#[serde(rename_all = "kebab-case")]
+pub enum PositionUpdate {
+    /// Seed eq. 27: the mean of uⁿ and u^{n+1}. With the forces of xⁿ it
+    /// amplifies an undamped oscillation of frequency ω by (1 + ω²Δt²/2)^½
+    /// per step, a growth rate of ω²Δt/4.
+    #[default]
+    Central,
+    /// Symplectic Euler, u^{n+1} then x^{n+1} = xⁿ + Δt u^{n+1}: neutral for
+    /// such an oscillation.
+    Symplectic,
 }
 
 fn c_visc() -> f64 {
