@@ -760,9 +760,14 @@ impl Stepper {
                     pressure_gradient::pressure_velocity(&c, None, (&c.p.mass, pr2), (pr, rho_t), dt, a, row)
                 } else if c.p.is_solid(a) {
                     pressure_gradient::pressure_velocity(&c, Some(lmat), (&c.p.mass, pr2), (pr, rho_t), dt, a, row)
-                } else if let Some((free, _)) = surface.filter(|(_, near)| c.p.is_fluid(a) && near[a]) {
-                    // The surface rows and those below it (free_surface, module docs).
+                } else if let Some((free, _)) = surface.filter(|(f, _)| c.p.is_fluid(a) && f[a]) {
                     pressure_gradient::pressure_velocity_surface(&c, &c.p.mass, pr, rho_t, free, dt, a, row)
+                } else if let Some(u) = surface.filter(|(_, near)| c.p.is_fluid(a) && near[a]).and_then(|(free, _)| {
+                    // The rows below the surface, where M is well conditioned (free_surface, module docs).
+                    let min_det = pressure_gradient::NEAR_SURFACE_MIN_DET;
+                    pressure_gradient::renormalised(&c, (&c.p.mass, pr, rho_t), free, dt, a, row.clone(), min_det).ok()
+                }) {
+                    u
                 } else if c.p.is_fluid(a) && difference {
                     pressure_gradient::pressure_velocity_difference(&c, &c.p.mass, pr, rho_t, dt, a, row)
                 } else if c.p.is_fluid(a) {

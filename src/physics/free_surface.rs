@@ -30,7 +30,13 @@
 //! - the rows below the surface whose θ/θ0 is under `renormalised_below`
 //!   (0.999: the second row of a flat surface) take the renormalised
 //!   difference gradient, exact for a linear pressure, as the surface rows do
-//!   (`pressure_gradient::pressure_velocity_surface`).
+//!   (`pressure_gradient::renormalised`), where its matrix is well
+//!   conditioned (det M ≥ `pressure_gradient::NEAR_SURFACE_MIN_DET`) and
+//!   the row has no solid neighbour; the others keep eq. 25. Without these
+//!   two guards the elastic gate (`cases/elastic_gate.toml`, 7.8 MPa) blew
+//!   up at 0.14–0.16 s, where it runs to 0.4 s with eq. 25 there: the
+//!   renormalised gradient is not antisymmetric, so next to the gate its
+//!   pair forces are not the gate's.
 //!
 //! Measured on a 3 cm column at rest (`tests/free_surface.rs`, h = 1.2 Δx,
 //! extrapolated walls, cg): its fastest particle moved at 3.9, 13, 52 and
@@ -121,8 +127,8 @@ const MARK_ROWS: usize = 256;
 /// Marks the Dirichlet rows P = 0 of free surfaces in `free`: with a fluid
 /// free surface (`fluid`), first the dry walls ([`dry_wall`], into
 /// `dry`), then the fluid particles whose θ/θ0, dry walls left out, is below
-/// `fluid.fraction`, and in `near` those below `fluid.renormalised_below` or
-/// on the surface (a wall above the surface fills the support of the
+/// `fluid.fraction`, and in `near` the other fluid rows below
+/// `fluid.renormalised_below` that have no solid neighbour (a wall above the surface fills the support of the
 /// surface's corner particle as the fluid would: counted, it kept that
 /// particle off the surface, and the corner fell at half the hydrostatic
 /// gradient); with coupled solids, their faces to void ([`SOLID_FRACTION`]).
@@ -168,9 +174,14 @@ pub fn mark(
                     theta0 = (sdx, p.h[i], super::density_relaxation::lattice_volume_fraction(sdx, p.h[i]));
                 }
                 let row = nl.offsets[i] as usize..nl.offsets[i + 1] as usize;
-                let ratio = volume_fraction_ratio(c, theta0.2, dry, i, row);
+                let ratio = volume_fraction_ratio(c, theta0.2, dry, i, row.clone());
                 *f = ratio < threshold;
-                *nr = p.is_fluid(i) && (*f || ratio < renormalised);
+                // Not next to a solid: the renormalised gradient is not antisymmetric,
+                // and its pair forces would not be the solid's (the gate blew up at 0.16 s).
+                *nr = p.is_fluid(i)
+                    && !*f
+                    && ratio < renormalised
+                    && !nl.indices[row].iter().any(|&b| p.is_solid(b as usize));
             }
         },
     );

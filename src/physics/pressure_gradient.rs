@@ -188,6 +188,27 @@ pub fn pressure_velocity_surface(
     a: usize,
     row: std::ops::Range<usize>,
 ) -> [f64; 2] {
+    renormalised(c, (mass, pressure, rho_t), dry, dt, a, row, 1e-3).unwrap_or_else(|u| u)
+}
+
+/// Least det M (M as in [`pressure_velocity_surface`], the identity on a full
+/// lattice) for the rows below a surface to take the renormalised gradient
+/// (`free_surface`, `renormalised_below`); below it they keep eq. 25.
+pub const NEAR_SURFACE_MIN_DET: f64 = 0.5;
+
+/// The renormalised difference gradient's û of row `a` as in
+/// [`pressure_velocity_surface`]: Ok when det M ≥ `min_det`, else Err with
+/// the plain difference form's.
+#[allow(clippy::too_many_arguments)] // the fields of the gradient, each a separate array
+pub fn renormalised(
+    c: &Ctx,
+    (mass, pressure, rho_t): (&[f64], &[f64], &[f64]),
+    dry: &[bool],
+    dt: f64,
+    a: usize,
+    row: std::ops::Range<usize>,
+    min_det: f64,
+) -> Result<[f64; 2], [f64; 2]> {
     let p = c.p;
     let pa = pressure[a];
     let (mut gx, mut gy) = (0.0, 0.0);
@@ -215,13 +236,13 @@ pub fn pressure_velocity_surface(
         myy -= vol * dy * wy;
     }
     let det = mxx * myy - mxy * myx;
-    let (px, py) = if det.abs() < 1e-3 {
-        (gx, gy)
+    let u = |px: f64, py: f64| [-dt * px / rho_t[a], -dt * py / rho_t[a]];
+    if det.abs() < min_det {
+        Err(u(gx, gy))
     } else {
         // ∇P = M⁻ᵀ g: M_ij = Σ V r_i ∂_j W, and Σ V (P_b − P_a) ∂_j W = Σ_i ∂_i P M_ij.
-        ((myy * gx - myx * gy) / det, (-mxy * gx + mxx * gy) / det)
-    };
-    [-dt * px / rho_t[a], -dt * py / rho_t[a]]
+        Ok(u((myy * gx - myx * gy) / det, (-mxy * gx + mxx * gy) / det))
+    }
 }
 
 #[cfg(test)]
