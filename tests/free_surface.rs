@@ -59,6 +59,12 @@ free_surface = true
     )
 }
 
+/// `src` with session 31's hydrostatic rows and renormalised rows below the
+/// surface (`[pressure] hydrostatic_rows`, `renormalised_below`; off by default).
+fn with_rows(src: &str) -> String {
+    src.replace("free_surface = true", "free_surface = true\nhydrostatic_rows = true\nrenormalised_below = 0.999")
+}
+
 fn build(src: &str) -> Simulation {
     let case = sphfsi::case::parse(src, "<column>").expect("valid case");
     Simulation::new(case, "<column>", src).expect("builds")
@@ -86,7 +92,7 @@ fn row_pressure(sim: &Simulation, y: f64, hgt: f64) -> (f64, f64) {
 /// drawn into the walls). Longer runs: `the_column_stays_at_rest_for_0_3_s`.
 #[test]
 fn a_column_at_rest_keeps_the_hydrostatic_pressure() {
-    let mut sim = build(&column("extrapolated"));
+    let mut sim = build(&with_rows(&column("extrapolated")));
     sim.advance_to(0.1, |_| {}).expect("runs");
     let p = &sim.particles;
     let top = (0..p.len()).filter(|&i| p.kind_of(i) == Kind::Fluid).map(|i| p.y[i]).fold(f64::MIN, f64::max);
@@ -116,22 +122,20 @@ fn at_rest_over(src: &str, t_end: f64) -> (f64, f64) {
     (fastest, closest)
 }
 
-/// The column at rest over 0.3 s (750 steps): its fastest particle stays
+/// The column at rest over 0.3 s (750 steps) with the hydrostatic and
+/// renormalised rows (`with_rows`): its fastest particle stays
 /// under 0.2 mm/s and no pair closes to 0.99 Δx (measured: 0.045 mm/s at
 /// most, the closest pair 0.9955 Δx). Without the hydrostatic rows and the
-/// renormalised rows below the surface (`hydrostatic_rows = false`,
-/// `renormalised_below = 0.9`, the rows before them) the same column moves
+/// renormalised rows below the surface (the defaults) the same column moves
 /// at over 10 mm/s by then (measured: 69 mm/s, the closest pair 0.012 Δx).
 /// Beyond about 0.4 s a mode of alternate columns grows from the floor's
 /// corners (0.32 mm/s at 0.5 s, a blow-up at 0.96 s; README, Status).
 #[test]
 fn the_column_stays_at_rest_for_0_3_s() {
-    let src = column("extrapolated");
-    let (fast, close) = at_rest_over(&src, 0.3);
+    let old = column("extrapolated");
+    let (fast, close) = at_rest_over(&with_rows(&old), 0.3);
     println!("largest speed over 0.3 s: {fast:.3e} m/s, closest pair {close:.4} Δx");
     assert!(fast < 2e-4 && close > 0.99, "the column moves at {fast} m/s, closest pair {close} Δx");
-    let old =
-        src.replace("free_surface = true", "free_surface = true\nhydrostatic_rows = false\nrenormalised_below = 0.9");
     let (fast, close) = at_rest_over(&old, 0.3);
     println!("without the hydrostatic and renormalised rows: {fast:.3e} m/s, closest pair {close:.4} Δx");
     assert!(fast > 1e-2, "the plain rows move the column at only {fast} m/s");
@@ -139,7 +143,7 @@ fn the_column_stays_at_rest_for_0_3_s() {
 
 /// The walls' pressure under the column after its first step: extrapolated,
 /// the hydrostatic field continued into the wall to within 1 % of ρ g H
-/// (measured 0.00 %, 0.74 % without the hydrostatic rows); as rows of the fluid's equation it falls off across
+/// (measured 0.74 %; 0.00 % with `hydrostatic_rows`); as rows of the fluid's equation it falls off across
 /// the wall (measured 28 %), the reason for the `extrapolated` option
 /// (boundary/walls.rs). The weakly compressible step's explicit
 /// extrapolation, from the hydrostatic start, also within 1 % (measured 0.05 %).
@@ -216,7 +220,7 @@ fn wcsph_starts_at_the_density_of_its_initial_pressure() {
 /// 2 mm/s (measured 79 mm/s, the closest pair 0.19 Δx).
 #[test]
 fn symplectic_positions_keep_the_column_at_rest_longer() {
-    let src = column("extrapolated").replace("t_end = 0.1", "t_end = 0.8");
+    let src = with_rows(&column("extrapolated")).replace("t_end = 0.1", "t_end = 0.8");
     let sym = src.replace("t_end = 0.8", "t_end = 0.8\npositions = \"symplectic\"");
     let (fast_sym, close_sym) = at_rest_over(&sym, 0.8);
     let (fast, close) = at_rest_over(&src, 0.8);

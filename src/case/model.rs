@@ -515,13 +515,14 @@ pub struct PressureSpec {
     pub free_surface_fraction: f64,
     /// With `free_surface`: the fluid rows whose volume fraction is below this
     /// take the renormalised difference gradient, as the surface rows do
-    /// (0.999: the first two rows of a flat surface; physics/free_surface.rs).
-    #[serde(default = "renormalised_below")]
+    /// (0: none, the default; 0.999: the first two rows of a flat surface;
+    /// physics/free_surface.rs).
+    #[serde(default)]
     pub renormalised_below: f64,
     /// With `free_surface`: the fluid's PPE rows take the Laplacian of the
     /// hydrostatic field ρ0 g·x as a source, so that a liquid at rest solves
-    /// them exactly (true; physics/free_surface.rs).
-    #[serde(default = "yes")]
+    /// them exactly (false; physics/free_surface.rs).
+    #[serde(default)]
     pub hydrostatic_rows: bool,
     /// Clip the pressure of fluid and walls at zero after each solve (or
     /// equation of state): water does not sustain tension, and a free-surface jet at
@@ -544,8 +545,8 @@ impl Default for PressureSpec {
             gradient: GradientSpec::default(),
             free_surface: false,
             free_surface_fraction: free_surface_fraction(),
-            renormalised_below: renormalised_below(),
-            hydrostatic_rows: true,
+            renormalised_below: 0.0,
+            hydrostatic_rows: false,
             clamp_negative: false,
             jacobi: JacobiSpec::default(),
             cg: CgSpec::default(),
@@ -612,10 +613,6 @@ impl Default for CgSpec {
 
 fn free_surface_fraction() -> f64 {
     crate::physics::free_surface::FLUID_FRACTION
-}
-
-fn renormalised_below() -> f64 {
-    crate::physics::free_surface::RENORMALISED_BELOW
 }
 
 fn cg_refactor() -> u32 {

@@ -22,7 +22,8 @@
 //! where the support is full. Below a surface it does not, so the hydrostatic
 //! field P_h = ρ0 g·x + C is not a solution of rows with no source, and eq.
 //! 25's sum, P_a Σ_b V_b ∇_a W_ab ≠ 0, pushes the truncated rows out. Two
-//! changes, both on by default with a free surface:
+//! changes, both off by default (they are not yet stable on the elastic
+//! gate, below):
 //! - the fluid's rows take the Laplacian of P_h as a source
 //!   ([`hydrostatic_source`]): the rows act on P − P_h, whose continuous
 //!   Laplacian is that of P (∇²P_h = 0 for a uniform body force), and P_h
@@ -32,11 +33,13 @@
 //!   difference gradient, exact for a linear pressure, as the surface rows do
 //!   (`pressure_gradient::renormalised`), where its matrix is well
 //!   conditioned (det M ≥ `pressure_gradient::NEAR_SURFACE_MIN_DET`) and
-//!   the row has no solid neighbour; the others keep eq. 25. Without these
-//!   two guards the elastic gate (`cases/elastic_gate.toml`, 7.8 MPa) blew
-//!   up at 0.14–0.16 s, where it runs to 0.4 s with eq. 25 there: the
-//!   renormalised gradient is not antisymmetric, so next to the gate its
-//!   pair forces are not the gate's.
+//!   the row has no solid neighbour; the others keep eq. 25. The elastic
+//!   gate (`cases/elastic_gate.toml` at 7.8 MPa, which runs to 0.4 s with
+//!   neither) blew up with both at 0.138 s without these guards (at 0.158 s
+//!   with the renormalised rows alone) and at 0.204 s with them; with the
+//!   hydrostatic rows alone it ran to 0.2 s, the length of that run, within
+//!   1.61 mm of Khayyer et al.'s curve. The renormalised gradient is not
+//!   antisymmetric: its pair forces are not those of the partners.
 //!
 //! Measured on a 3 cm column at rest (`tests/free_surface.rs`, h = 1.2 Δx,
 //! extrapolated walls, cg): its fastest particle moved at 3.9, 13, 52 and
@@ -96,9 +99,6 @@ pub struct FluidSurface {
     /// The fluid's rows take the Laplacian of the hydrostatic field as a source (`hydrostatic_rows`).
     pub hydrostatic_rows: bool,
 }
-
-/// Default of `[pressure] renormalised_below`: the first two rows of a flat surface.
-pub const RENORMALISED_BELOW: f64 = 0.999;
 
 /// The source of fluid row `a` for the hydrostatic field P_h = ρ0_a g·x:
 /// Σ_b B_ab (P_h,a − P_h,b) = ρ0_a Σ_b B_ab g·(x_a − x_b), with the row's
