@@ -50,7 +50,9 @@
 //! 0.993 Δx or more. The renormalised rows alone made it worse (18 mm/s at
 //! 0.18 s). What remains then starts at the floor's corners: a mode of
 //! alternate columns in the rows just above the floor, growing about e-fold
-//! per 0.05 s from 0.35 s (1 mm/s at 0.55 s, blow-up at 0.96 s).
+//! per 0.05 s from 0.35 s (1 mm/s at 0.55 s, blow-up at 0.96 s): the
+//! growth of seed eq. 27's position update (`[time] positions`; with
+//! symplectic Euler under 0.1 mm/s to 0.95 s, blow-up at about 1.6 s).
 
 use super::{Ctx, interacts};
 use crate::kernel;
