@@ -37,8 +37,8 @@
 //!   gate (`cases/elastic_gate.toml` at 7.8 MPa, which runs to 0.4 s with
 //!   neither) blew up with both at 0.138 s without these guards (at 0.158 s
 //!   with the renormalised rows alone) and at 0.204 s with them; with the
-//!   hydrostatic rows alone it ran to 0.2 s, the length of that run, within
-//!   1.61 mm of Khayyer et al.'s curve. The renormalised gradient is not
+//!   hydrostatic rows alone it ran to 0.4 s within 1.61 mm of Khayyer et
+//!   al.'s curve (1.57 mm without). The renormalised gradient is not
 //!   antisymmetric: its pair forces are not those of the partners.
 //!
 //! Measured on a 3 cm column at rest (`tests/free_surface.rs`, h = 1.2 Δx,
