@@ -832,20 +832,19 @@ impl Stepper {
             {
                 let (u_t, v_t, base, drho, diffusion) = (&s.u_t, &s.v_t, &s.rho_base, &s.drho, &s.diffusion);
                 let (kind, solid) = (&p.kind, Kind::Solid as u32);
-                // The weight of uⁿ in the position update: ½ for eq. 27, 0 for symplectic Euler.
-                let w_old = if self.settings.symplectic_positions { 0.0 } else { 0.5 };
+                let symplectic = self.settings.symplectic_positions;
                 par::for_each_block4([&mut p.x, &mut p.y, &mut p.u, &mut p.v], |i0, [xs, ys, us, vs]| {
                     for k in 0..xs.len() {
                         let i = i0 + k;
                         if tl && kind[i] == solid {
                             continue;
                         }
-                        if w_old == 0.0 {
+                        if symplectic {
                             xs[k] += dt * u_t[i];
                             ys[k] += dt * v_t[i];
                         } else {
-                            xs[k] += w_old * dt * (us[k] + u_t[i]);
-                            ys[k] += w_old * dt * (vs[k] + v_t[i]);
+                            xs[k] += 0.5 * dt * (us[k] + u_t[i]);
+                            ys[k] += 0.5 * dt * (vs[k] + v_t[i]);
                         }
                         us[k] = u_t[i];
                         vs[k] = v_t[i];
