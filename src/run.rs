@@ -324,6 +324,7 @@ fn drive(
     let mut last_ck_time = Instant::now();
     let mut last_checkpoint = None;
     let mut interrupted = false;
+    let mut pocket_steps = 0u64;
     // Until the output at t_end is written (a resume from a checkpoint taken
     // on the last step still owes that output).
     while progress.last_output_t < t_end - 1e-9 * every {
@@ -344,6 +345,21 @@ fn drive(
                     let rate = (s.step - step0) as f64 / started.elapsed().as_secs_f64().max(1e-9);
                     bar.set_position((1000.0 * s.t / t_end) as u64);
                     bar.set_message(format!("{:.4e} s of {t_end:.4e} s, step {}, {rate:.0} steps/s", s.t, s.step));
+                }
+                if s.last.pockets > 0 {
+                    // Reported at the 1st, 2nd, 4th, 8th, ... such step (physics/pockets.rs).
+                    pocket_steps += 1;
+                    if pocket_steps.is_power_of_two() {
+                        let id = s.last.pinned.unwrap_or(0);
+                        bar.suspend(|| {
+                            eprintln!(
+                                "warning: step {}, t = {:.6e} s: {} sealed pocket(s) of the pressure equation, each with \
+                                 one row held at P = 0 (physics/pockets.rs; the lowest id held: particle {id}); \
+                                 {pocket_steps} step(s) with pockets so far",
+                                s.step, s.t, s.last.pockets
+                            )
+                        });
+                    }
                 }
                 // forces.csv on its own cadence, before any checkpoint of this step (force_log.rs).
                 if let Some(Err(e)) = force_log.as_mut().map(|f| f.after_step(s)) {

@@ -18,7 +18,7 @@ use crate::physics::body_force::BodyForce;
 use crate::physics::free_surface::FluidSurface;
 use crate::physics::solid_momentum::{self, Formulation, SolidNumerics, TlGradient};
 use crate::physics::{
-    Ctx, continuity, density_diffusion, density_relaxation, elastic_stress, free_surface, fsi, poisson,
+    Ctx, continuity, density_diffusion, density_relaxation, elastic_stress, free_surface, fsi, pockets, poisson,
     pressure_gradient, shifting, total_lagrangian, viscous,
 };
 use crate::verlet::VerletList;
@@ -93,6 +93,9 @@ pub struct Scratch {
     dry: Vec<bool>,
     /// Fluid rows that take the renormalised gradient (`free_surface::mark`).
     near: Vec<bool>,
+    pockets: pockets::Pockets,
+    /// The pressure before the solve (its warm start), for a second solve.
+    p_start: Vec<f64>,
     u_hat: Vec<[f64; 2]>,
     shift: Vec<[f64; 4]>,
     /// Total-Lagrangian solids: B, F, the first Piola–Kirchhoff and the Cauchy stress.
@@ -155,6 +158,10 @@ pub struct StepReport {
     pub dt: f64,
     pub pressure: SolveStats,
     pub pairs: usize,
+    /// Sealed pockets of the PPE held at P = 0 in this step (physics/pockets.rs).
+    pub pockets: u32,
+    /// The lowest particle id among the rows they held.
+    pub pinned: Option<u32>,
 }
 
 #[derive(Debug, thiserror::Error)]
@@ -690,14 +697,35 @@ impl Stepper {
                 }
             }
             poisson::row_weights(&p.mass, &p.rho0, &mut s.weight);
-            let problem = PressureProblem {
-                op: PoissonOperator { offsets: &nl.offsets, indices: &nl.indices, coeff: &s.coeff },
-                rhs: &s.rhs,
-                dirichlet: &s.dirichlet,
-                weight: &s.weight,
-                ids: Some(&p.id),
+            s.p_start.clear();
+            s.p_start.extend_from_slice(&p.p);
+            let solve = |solver: &mut Box<dyn PressureSolver>, s: &Scratch, pr: &mut [f64]| {
+                let problem = PressureProblem {
+                    op: PoissonOperator { offsets: &nl.offsets, indices: &nl.indices, coeff: &s.coeff },
+                    rhs: &s.rhs,
+                    dirichlet: &s.dirichlet,
+                    weight: &s.weight,
+                    ids: Some(&p.id),
+                };
+                solver.solve(&problem, pr)
             };
-            let stats = self.solver.solve(&problem, &mut p.p).map_err(|source| StepError::Pressure { step, source })?;
+            let mut solved = solve(&mut self.solver, s, &mut p.p);
+            s.pockets.pinned.clear();
+            if !solved.as_ref().is_ok_and(|st| st.converged) {
+                // A failed solve: a group of rows coupled to no Dirichlet row gets
+                // a consistent rhs and one row held at P = 0, and the solve starts
+                // again from the same warm start (pockets.rs).
+                let _g = tracing::info_span!("ppe_pockets").entered();
+                let rows = (&mut s.dirichlet[..], &mut s.rhs[..], &s.weight[..]);
+                if !s.pockets.pin((nl, &s.coeff), rows, |a| p.is_fluid(a), &p.id).is_empty() {
+                    p.p.copy_from_slice(&s.p_start);
+                    for &a in &s.pockets.pinned {
+                        p.p[a] = 0.0;
+                    }
+                    solved = solve(&mut self.solver, s, &mut p.p);
+                }
+            }
+            let stats = solved.map_err(|source| StepError::Pressure { step, source })?;
             if extrapolated {
                 for i in 0..n {
                     if p.kind[i] == Kind::Wall as u32 {
@@ -919,7 +947,9 @@ impl Stepper {
             check_finite(step, t, "shifting", p, &[("x", &p.x), ("y", &p.y)])?;
         }
         periodic::wrap_positions(&domain, &mut p.x, &mut p.y);
-        Ok(StepReport { dt, pressure: stats, pairs: self.nl.indices.len() })
+        let pinned = self.s.pockets.pinned.iter().map(|&a| p.id[a]).min();
+        let pockets = self.s.pockets.pinned.len() as u32;
+        Ok(StepReport { dt, pressure: stats, pairs: self.nl.indices.len(), pockets, pinned })
     }
 }
 

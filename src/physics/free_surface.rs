@@ -54,6 +54,18 @@
 //! growth of seed eq. 27's position update (`[time] positions`; with
 //! symplectic Euler under 0.1 mm/s to 0.95 s, blow-up at about 1.6 s).
 
+//!
+//! Lone particles: a fluid particle with no liquid particle in its support
+//! is a free-surface row, P = 0, even where the walls fill that support (a
+//! particle at the front of a jet that has sunk into the floor). Its walls
+//! then read it alone. As an unknown it has only walls to balance: on the
+//! softer elastic gate with both rows above (session 32) one such particle,
+//! skimming the floor at 2.2 m/s at x = 0.43 m and 0.34–0.47 mm into it,
+//! with 10–13 wall rows around it, formed a sealed pocket with them on
+//! some steps (held by `pockets.rs`), and on a step where it did not it took
+//! P = 8e10 Pa and left at 4e6 m/s (t = 0.204 s). With the rule the run
+//! goes on.
+
 use super::{Ctx, interacts};
 use crate::kernel;
 use crate::pairs::gather;
@@ -177,7 +189,12 @@ pub fn mark(
                 }
                 let row = nl.offsets[i] as usize..nl.offsets[i + 1] as usize;
                 let ratio = volume_fraction_ratio(c, theta0.2, dry, i, row.clone());
-                *f = ratio < threshold;
+                // A fluid particle with no liquid neighbour is a droplet, whatever
+                // the walls around it (module docs, lone particles).
+                let lone = fluid.is_some()
+                    && p.is_fluid(i)
+                    && !nl.indices[row.clone()].iter().any(|&b| p.is_liquid(b as usize));
+                *f = ratio < threshold || lone;
                 // Not next to a solid: the renormalised gradient is not antisymmetric,
                 // and its pair forces would not be the solid's (the gate blew up at 0.16 s).
                 *nr = p.is_fluid(i)

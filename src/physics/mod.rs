@@ -9,6 +9,7 @@ pub mod density_relaxation;
 pub mod elastic_stress;
 pub mod free_surface;
 pub mod fsi;
+pub mod pockets;
 pub mod poisson;
 pub mod pressure_gradient;
 pub mod shifting;

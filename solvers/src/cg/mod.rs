@@ -32,7 +32,9 @@
 //! projection runs over the kept unknowns; without isolated rows this is
 //! exactly `consistent_rhs`.) A cluster that is coupled to no Dirichlet row
 //! while other clusters are (a sealed pocket) is singular too and is not
-//! handled: CG then reports `converged = false`, Cholesky an error.
+//! handled here: CG then reports `converged = false`, Cholesky an error. The
+//! engine's step gives each such pocket one Dirichlet row before it calls a
+//! solver (`sphfsi::physics::pockets`).
 //!
 //! Robustness: the exact symmetry is checked. Debug builds reject a relative
 //! asymmetry above 1e-12 with [`SolveError::Malformed`] (no panic); release
