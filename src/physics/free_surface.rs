@@ -22,8 +22,8 @@
 //! where the support is full. Below a surface it does not, so the hydrostatic
 //! field P_h = ρ0 g·x + C is not a solution of rows with no source, and eq.
 //! 25's sum, P_a Σ_b V_b ∇_a W_ab ≠ 0, pushes the truncated rows out. Two
-//! changes, both off by default (they are not yet stable on the elastic
-//! gate, below):
+//! changes, both off by default (not yet run through the gate's validations
+//! as defaults, below):
 //! - the fluid's rows take the Laplacian of P_h as a source
 //!   ([`hydrostatic_source`]): the rows act on P − P_h, whose continuous
 //!   Laplacian is that of P (∇²P_h = 0 for a uniform body force), and P_h
@@ -39,7 +39,14 @@
 //!   with the renormalised rows alone) and at 0.204 s with them; with the
 //!   hydrostatic rows alone it ran to 0.4 s within 1.61 mm of Khayyer et
 //!   al.'s curve (1.57 mm without). The renormalised gradient is not
-//!   antisymmetric: its pair forces are not those of the partners.
+//!   antisymmetric: its pair forces are not those of the partners. Session
+//!   32: those blow-ups near 0.2 s were failed pressure solves (`pockets.rs`,
+//!   and the lone particles below); with both fixes the 12 MPa gate runs to
+//!   0.4 s with the hydrostatic rows, its tip within 0.18 mm of the run
+//!   without them,
+//!   and the 7.8 MPa gate with both rows ran to 0.315 s within 1.51 mm of
+//!   Khayyer et al.'s curve (stopped for time: a particle at 29 m/s cut the
+//!   step to 10 µs).
 //!
 //! Measured on a 3 cm column at rest (`tests/free_surface.rs`, h = 1.2 Δx,
 //! extrapolated walls, cg): its fastest particle moved at 3.9, 13, 52 and
