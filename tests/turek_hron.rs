@@ -393,9 +393,9 @@ fn fsi3_fine_flag_tip_amplitude_and_frequency_within_10_percent() {
 /// The fine-flag FSI2 (`cargo test --release --test turek_hron -- --ignored
 /// fine_flag`; ≈ 3 h on 2 cores): as
 /// `fsi2_tip_amplitude_and_frequency_within_10_percent`, with the flag at 8
-/// layers. The CLI run (session 23, stopped at t = 8.99 s) gave 84.7e-3 m
-/// (+5.1 %) at 1.929 Hz (−3.6 %) over 7–8.99 s (3.8 periods; the test runs
-/// to 10 s for its 5).
+/// layers. The CLI run (sessions 31–32, to the case's t_end = 10.5 s) gave
+/// 84.69e-3 m (+5.1 %) at 1.928 Hz (−3.6 %) over 7–10.5 s, 5 periods by
+/// this test's count of upward crossings (4 over 7–10 s, hence the 10.5 s).
 #[test]
 #[ignore]
 fn fsi2_fine_flag_tip_amplitude_and_frequency_within_10_percent() {
