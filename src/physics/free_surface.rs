@@ -43,8 +43,7 @@
 //!   32: those blow-ups near 0.2 s were failed pressure solves (`pockets.rs`,
 //!   and the lone particles below); with both fixes the 12 MPa gate runs to
 //!   0.4 s with the hydrostatic rows, its tip within 0.18 mm of the run
-//!   without them,
-//!   and the 7.8 MPa gate with both rows ran to 0.315 s within 1.51 mm of
+//!   without them, and the 7.8 MPa gate with both rows ran to 0.315 s within 1.51 mm of
 //!   Khayyer et al.'s curve (stopped for time: a particle at 29 m/s cut the
 //!   step to 10 µs).
 //!

@@ -20,9 +20,10 @@
 //! or an error), and then solves again from the same warm start: a search
 //! over the PPE's graph costs about one CG iteration (1.8 ms per step of the
 //! seed case, 6.5 ms of the elastic gate on one thread), which every step
-//! would pay for what is rare. Each pocket's right-hand side is made consistent, its weighted mean
-//! Σ m_a rhs_a / Σ m_a (the row weights of `poisson::row_weights`) removed,
-//! as the solvers do for a system with no Dirichlet row at all, and one of
+//! would pay for what is rare. Each pocket's right-hand side is made
+//! consistent, its weighted mean Σ m_a rhs_a / Σ m_a (the row weights of
+//! `poisson::row_weights`) removed, as the solvers do for a system with no
+//! Dirichlet row at all, and one of
 //! its rows is held at P = 0 (made a Dirichlet row): its fluid row of the
 //! lowest particle id, or its row of the lowest id if it has no fluid. With
 //! a consistent right-hand side that row's own equation follows from the

@@ -32,9 +32,10 @@
 //! projection runs over the kept unknowns; without isolated rows this is
 //! exactly `consistent_rhs`.) A cluster that is coupled to no Dirichlet row
 //! while other clusters are (a sealed pocket) is singular too and is not
-//! handled here: CG then reports `converged = false`, Cholesky an error. The
-//! engine's step gives each such pocket one Dirichlet row before it calls a
-//! solver (`sphfsi::physics::pockets`).
+//! handled here: CG then reports `converged = false`, Cholesky an error. After
+//! such a failed solve the engine's step gives each pocket a consistent
+//! right-hand side and one Dirichlet row, and solves again
+//! (`sphfsi::physics::pockets`).
 //!
 //! Robustness: the exact symmetry is checked. Debug builds reject a relative
 //! asymmetry above 1e-12 with [`SolveError::Malformed`] (no panic); release
