@@ -59,10 +59,16 @@ free_surface = true
     )
 }
 
-/// `src` with session 31's hydrostatic rows and renormalised rows below the
-/// surface (`[pressure] hydrostatic_rows`, `renormalised_below`; off by default).
+/// `src` with both of session 31's rows: the hydrostatic rows (`[pressure]
+/// hydrostatic_rows`, on by default) and renormalised rows below the surface
+/// (`renormalised_below`, off by default).
 fn with_rows(src: &str) -> String {
     src.replace("free_surface = true", "free_surface = true\nhydrostatic_rows = true\nrenormalised_below = 0.999")
+}
+
+/// `src` with neither: the plain rows of eq. 23 under a free surface.
+fn plain(src: &str) -> String {
+    src.replace("free_surface = true", "free_surface = true\nhydrostatic_rows = false")
 }
 
 fn build(src: &str) -> Simulation {
@@ -125,8 +131,9 @@ fn at_rest_over(src: &str, t_end: f64) -> (f64, f64) {
 /// The column at rest over 0.3 s (750 steps) with the hydrostatic and
 /// renormalised rows (`with_rows`): its fastest particle stays
 /// under 0.2 mm/s and no pair closes to 0.99 Δx (measured: 0.045 mm/s at
-/// most, the closest pair 0.9955 Δx). Without the hydrostatic rows and the
-/// renormalised rows below the surface (the defaults) the same column moves
+/// most, the closest pair 0.9955 Δx). With the hydrostatic rows alone (the
+/// defaults) under 5 mm/s, a tenth of the plain rows' (measured: 3.2 mm/s,
+/// the closest pair 0.833 Δx). With neither (`plain`) the same column moves
 /// at over 10 mm/s by then (measured: 69 mm/s, the closest pair 0.012 Δx).
 /// Beyond about 0.4 s a mode of alternate columns grows from the floor's
 /// corners (0.32 mm/s at 0.5 s, a blow-up at 0.96 s; README, Status).
@@ -137,8 +144,13 @@ fn the_column_stays_at_rest_for_0_3_s() {
     println!("largest speed over 0.3 s: {fast:.3e} m/s, closest pair {close:.4} Δx");
     assert!(fast < 2e-4 && close > 0.99, "the column moves at {fast} m/s, closest pair {close} Δx");
     let (fast, close) = at_rest_over(&old, 0.3);
+    println!("the defaults (hydrostatic rows alone): {fast:.3e} m/s, closest pair {close:.4} Δx");
+    assert!(fast < 5e-3 && close > 0.8, "the column moves at {fast} m/s, closest pair {close} Δx");
+    let default_speed = fast;
+    let (fast, close) = at_rest_over(&plain(&old), 0.3);
     println!("without the hydrostatic and renormalised rows: {fast:.3e} m/s, closest pair {close:.4} Δx");
     assert!(fast > 1e-2, "the plain rows move the column at only {fast} m/s");
+    assert!(default_speed < 0.1 * fast, "the hydrostatic rows: {default_speed} m/s against {fast} without");
 }
 
 /// The walls' pressure under the column after its first step: extrapolated,

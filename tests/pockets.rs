@@ -91,11 +91,13 @@ fn column_pressure(sim: &Simulation) -> Vec<(u32, f64)> {
 }
 
 /// Both stray particles in the floor: they and the wall rows around them
-/// are coupled to nothing else. From the first step that pocket is found and
-/// held at P = 0 at the stray particle of the lower id (measured: on 27 of
-/// the 120 steps to 0.03 s, from the first), no other pocket is, and the column's pressure is that of the same
+/// are coupled to nothing else. From the second step that pocket is found and
+/// held at P = 0 at the stray particle of the lower id (measured: on 28 of
+/// the 120 steps to 0.03 s, from the second; on 27 from the first without
+/// the hydrostatic rows, whose source makes the first step's rhs consistent
+/// on the pocket), no other pocket is, and the column's pressure is that of the same
 /// tank with the strays left on the floor, within 1e-6 of ρ g H at every
-/// particle (measured 1.2e-10). Without the held row (measured with
+/// particle (measured 2.4e-10; 1.2e-10 without the hydrostatic rows). Without the held row (measured with
 /// `Pockets::pin` disabled) the solves failed on the pocket and a stray
 /// particle left at 2.9e13 m/s within 0.03 s.
 #[test]
@@ -112,7 +114,9 @@ fn strays_in_the_floor_are_held_and_leave_the_column_alone() {
     })
     .expect("runs");
     println!("{} of {} steps held the strays' pocket (from step {:?})", held.len(), sim.step, held.first());
-    assert_eq!(held.first(), Some(&1), "the first step did not hold the pocket");
+    // With the hydrostatic rows (the default) the first step's rhs is
+    // consistent on the pocket, so its solve converges; the second's is not.
+    assert_eq!(held.first(), Some(&2), "the second step did not hold the pocket");
     assert_eq!(other, 0, "other pockets were held");
     let (mut control, _) = tank(&[]);
     control.advance_to(0.03, |s| assert_eq!(s.last.pockets, 0)).expect("runs");

@@ -521,8 +521,9 @@ pub struct PressureSpec {
     pub renormalised_below: f64,
     /// With `free_surface`: the fluid's PPE rows take the Laplacian of the
     /// hydrostatic field ρ0 g·x as a source, so that a liquid at rest solves
-    /// them exactly (false; physics/free_surface.rs).
-    #[serde(default)]
+    /// them exactly (true; physics/free_surface.rs). It changes nothing
+    /// without a body force or a free surface.
+    #[serde(default = "yes")]
     pub hydrostatic_rows: bool,
     /// Clip the pressure of fluid and walls at zero after each solve (or
     /// equation of state): water does not sustain tension, and a free-surface jet at
@@ -546,7 +547,7 @@ impl Default for PressureSpec {
             free_surface: false,
             free_surface_fraction: free_surface_fraction(),
             renormalised_below: 0.0,
-            hydrostatic_rows: false,
+            hydrostatic_rows: true,
             clamp_negative: false,
             jacobi: JacobiSpec::default(),
             cg: CgSpec::default(),

@@ -22,12 +22,14 @@
 //! where the support is full. Below a surface it does not, so the hydrostatic
 //! field P_h = ρ0 g·x + C is not a solution of rows with no source, and eq.
 //! 25's sum, P_a Σ_b V_b ∇_a W_ab ≠ 0, pushes the truncated rows out. Two
-//! changes, both off by default (not yet run through the gate's validations
-//! as defaults, below):
+//! changes, the first on by default since session 33, the second off:
 //! - the fluid's rows take the Laplacian of P_h as a source
 //!   ([`hydrostatic_source`]): the rows act on P − P_h, whose continuous
 //!   Laplacian is that of P (∇²P_h = 0 for a uniform body force), and P_h
-//!   solves them exactly (`[pressure] hydrostatic_rows`);
+//!   solves them exactly (`[pressure] hydrostatic_rows`, true by default:
+//!   with it the shipped 12 MPa gate and the softer one run to 0.4 s, the
+//!   softer within 1.62 mm of Khayyer et al.'s curve in its ignored test,
+//!   1.57 mm without);
 //! - the rows below the surface whose θ/θ0 is under `renormalised_below`
 //!   (0.999: the second row of a flat surface) take the renormalised
 //!   difference gradient, exact for a linear pressure, as the surface rows do
