@@ -173,6 +173,13 @@ pub enum StepError {
     #[error("step {step}, phase `pressure`: {source}")]
     Pressure { step: u64, source: SolveError },
     #[error(
+        "step {step} (t = {t:.6e} s), phase `pressure`: the {solver} solve did not converge and left a residual of \
+         {residual:.3e} times the right-hand side's norm after {iterations} iterations, worse than P = 0 would; \
+         the pressure problem is singular or ill-posed here (a body of fluid sealed off from every free surface, \
+         outlet and Dirichlet row that the pocket search did not find?)"
+    )]
+    PressureDiverged { step: u64, t: f64, solver: &'static str, iterations: u32, residual: f64 },
+    #[error(
         "step {step} (t = {t:.6e} s), phase `time step`: the step collapsed to {dt:.3e} s, below {ratio:e} of the \
          {reference:.3e} s the case's speed scale gives; particle id {id} (kind {kind:?}) moves at {speed:.3e} m/s. \
          The run is unstable"
@@ -726,6 +733,13 @@ impl Stepper {
                 }
             }
             let stats = solved.map_err(|source| StepError::Pressure { step, source })?;
+            if !stats.converged && (stats.relative_residual > 1.0 || stats.relative_residual.is_nan()) {
+                // ‖r‖ > ‖rhs‖: P = 0 would solve the rows better than this
+                // pressure, which would then drive the correction (session 32:
+                // P ≈ 1e19 from a sealed pocket, non-finite a few steps later).
+                let (solver, iterations, residual) = (self.solver.name(), stats.iterations, stats.relative_residual);
+                return Err(StepError::PressureDiverged { step, t, solver, iterations, residual });
+            }
             if extrapolated {
                 for i in 0..n {
                     if p.kind[i] == Kind::Wall as u32 {

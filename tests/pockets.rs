@@ -150,3 +150,45 @@ fn a_lone_particle_in_the_floor_is_a_free_surface_row() {
     .expect("runs");
     assert!(steps > 10);
 }
+
+/// A pressure solver that returns a fixed outcome: P = `value` everywhere,
+/// not converged, with the relative residual `residual`.
+struct Failing {
+    value: f64,
+    residual: f64,
+}
+
+impl sphfsi_solvers::PressureSolver for Failing {
+    fn name(&self) -> &'static str {
+        "failing"
+    }
+    fn solve(
+        &mut self,
+        _problem: &sphfsi_solvers::PressureProblem,
+        p: &mut [f64],
+    ) -> Result<sphfsi_solvers::SolveStats, sphfsi_solvers::SolveError> {
+        p.fill(self.value);
+        Ok(sphfsi_solvers::SolveStats { iterations: 0, relative_residual: self.residual, converged: false })
+    }
+}
+
+/// A solve that fails with a residual above the right-hand side's norm
+/// (worse than P = 0) stops the step with the step, the time and the
+/// residual, before the correction uses that pressure (session 32's gate:
+/// P ≈ 1e19 at a residual of 1.5e8, non-finite a few steps later). One that
+/// fails with a residual below it (jacobi at its iteration cap) lets the
+/// step go on.
+#[test]
+fn a_solve_worse_than_zero_pressure_stops_the_step() {
+    let (mut sim, _) = tank(&[]);
+    sim.stepper.solver = Box::new(Failing { value: 1e19, residual: 1.5e8 });
+    let dt = sim.next_dt();
+    let e = sim.step_once(dt).expect_err("the step must stop").to_string();
+    println!("{e}");
+    assert!(e.starts_with("step 0 (t = 0.000000e0 s), phase `pressure`: the failing solve"), "{e}");
+    assert!(e.contains("1.500e8 times the right-hand side's norm") && e.contains("worse than P = 0"), "{e}");
+    let (mut sim, _) = tank(&[]);
+    sim.stepper.solver = Box::new(Failing { value: 0.0, residual: 0.5 });
+    let dt = sim.next_dt();
+    sim.step_once(dt).expect("a residual below the rhs's lets the step go on");
+}
