@@ -91,6 +91,8 @@ pub fn snapshot(sim: &Simulation, progress: &RunProgress) -> Snapshot {
         ("iters_at_output".into(), progress.iters_at_output),
         ("step_at_output".into(), progress.step_at_output),
         ("frame".into(), progress.frame),
+        // The defaults the run started with (case/defaults.rs).
+        ("defaults_epoch".into(), sim.defaults_epoch),
     ];
     s
 }
@@ -205,15 +207,24 @@ pub fn allowed_changes(old: &CaseFile, new: &CaseFile) -> Vec<String> {
 /// Rebuilds the simulation a snapshot holds. With `case` (a case file given
 /// on the command line), that case is used after checking that it differs
 /// from the checkpoint's only in the keys a restart may change.
+///
+/// Keys that neither case text sets take the defaults of the build that
+/// started the run (its checkpoint's `defaults_epoch`; 0 for checkpoints
+/// written before the epochs were kept), not this build's (`case::defaults`).
 pub fn restore(snap: &Snapshot, case: Option<(&str, &str)>) -> Result<(Simulation, RunProgress), RestoreError> {
-    let old = case::parse(&snap.case_text, "<case stored in the checkpoint>").map_err(SetupError::from)?;
+    let epoch = snap.u64_scalar("defaults_epoch").unwrap_or(0);
+    let mut old = case::parse(&snap.case_text, "<case stored in the checkpoint>").map_err(SetupError::from)?;
+    case::defaults::keep_old(&mut old, &snap.case_text, epoch);
     let (file, text) = case.unwrap_or(("<case stored in the checkpoint>", &snap.case_text));
-    let new = case::parse(text, file).map_err(SetupError::from)?;
+    let mut new = case::parse(text, file).map_err(SetupError::from)?;
+    let kept = case::defaults::keep_old(&mut new, text, epoch);
     let bad = incompatible_changes(&old, &new);
     if !bad.is_empty() {
         return Err(RestoreError::CaseChanged(bad.join(", ")));
     }
     let mut sim = Simulation::new(new, file, text)?;
+    sim.defaults_epoch = epoch;
+    sim.kept_defaults = kept.iter().map(|c| c.describe()).collect();
     // Keep the original case text so the checkpoint's identity (hash) carries on.
     sim.case_text = snap.case_text.clone();
     let n = snap.u32_array("id").ok_or_else(|| RestoreError::Missing("id".into()))?.len();

@@ -121,6 +121,13 @@ fn report_changes(snap: &ckio::Snapshot, sim: &Simulation, quiet: bool) {
     if quiet {
         return;
     }
+    if !sim.kept_defaults.is_empty() {
+        eprintln!(
+            "keeping the defaults of the build that started this run, which the case file does not set: {} \
+             (case/defaults.rs; start afresh to take this build's)",
+            sim.kept_defaults.join("; ")
+        );
+    }
     if let Ok(old) = crate::case::parse(&snap.case_text, "<checkpoint>") {
         let changes = ck::allowed_changes(&old, &sim.case);
         if !changes.is_empty() {

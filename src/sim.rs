@@ -44,6 +44,11 @@ pub struct Simulation {
     pub last: StepReport,
     /// ∫Q dt through each `[[section]]`, integrated every step (`channel.rs`).
     pub sections: SectionVolumes,
+    /// The epoch of the defaults the run started with (`case::defaults`):
+    /// this build's for a new run, the checkpoint's for a resumed one.
+    pub defaults_epoch: u64,
+    /// The keys a resumed run keeps at an older build's default (`case::defaults::describe`).
+    pub kept_defaults: Vec<String>,
 }
 
 /// The solver a case asks for (or the CLI overrides). Fails only for a
@@ -206,6 +211,8 @@ impl Simulation {
             multirate: t.multirate.then(|| t.max_substeps.unwrap_or(u32::MAX)),
             last: StepReport::default(),
             sections,
+            defaults_epoch: crate::case::defaults::EPOCH,
+            kept_defaults: Vec::new(),
             case,
             case_text: src.to_string(),
         };

@@ -2,6 +2,7 @@
 //! set it describes.
 
 pub mod build;
+pub mod defaults;
 pub mod expr;
 pub mod load;
 pub mod model;

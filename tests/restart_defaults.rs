@@ -1,0 +1,133 @@
+//! A run resumed from a checkpoint of an older build keeps the defaults it
+//! started with (src/case/defaults.rs): an upgrade does not change the
+//! physics of a run mid-way.
+
+use sphfsi::checkpoint::{RestoreError, RunProgress, restore, snapshot};
+use sphfsi::sim::Simulation;
+
+/// A 2 cm column at rest in a tank with a free surface (cg, fixed steps of
+/// 0.25 ms), with `extra` added under `[pressure]`.
+fn column(extra: &str) -> String {
+    format!(
+        r#"
+[case]
+name = "column"
+[materials.water]
+density = 1000.0
+viscosity = 1.0e-3
+[particles]
+dx = 1e-3
+h_over_dx = 1.2
+[body_force]
+y = -9.81
+[[fluid]]
+material = "water"
+x = [0.0, 0.02]
+y = [0.0, 0.02]
+[[wall]]
+material = "water"
+x = [-0.006, 0.026]
+y = [-0.006, 0.0]
+normal = [0.0, 1.0]
+[[wall]]
+material = "water"
+x = [-0.006, 0.0]
+y = [0.0, 0.026]
+normal = [1.0, 0.0]
+[[wall]]
+material = "water"
+x = [0.02, 0.026]
+y = [0.0, 0.026]
+normal = [-1.0, 0.0]
+[walls]
+pressure = "extrapolated"
+[time]
+t_end = 0.01
+dt = 2.5e-4
+[pressure]
+solver = "cg"
+free_surface = true
+{extra}
+"#
+    )
+}
+
+fn build(src: &str) -> Simulation {
+    let case = sphfsi::case::parse(src, "column.toml").expect("valid case");
+    Simulation::new(case, "column.toml", src).expect("builds")
+}
+
+fn steps(sim: &mut Simulation, n: usize) {
+    for _ in 0..n {
+        let dt = sim.next_dt();
+        sim.step_once(dt).expect("steps");
+    }
+}
+
+fn bits(sim: &Simulation) -> Vec<u64> {
+    let p = &sim.particles;
+    p.x.iter().chain(&p.y).chain(&p.u).chain(&p.v).chain(&p.p).map(|v| v.to_bits()).collect()
+}
+
+/// The case written as an older build would have run it: with
+/// `hydrostatic_rows = false`, the default until session 33, and a case
+/// file that does not set it. Its checkpoint (defaults epoch 0) resumes
+/// with the old default, bit for bit as the run that set it explicitly;
+/// with this build's epoch the same state resumes with the new default and
+/// ends elsewhere; a case file that sets the new value on the restart is
+/// refused as a change of `pressure`.
+#[test]
+fn a_checkpoint_of_an_older_build_keeps_its_defaults() {
+    let (bare, explicit) = (column(""), column("hydrostatic_rows = false"));
+    let mut straight = build(&explicit);
+    steps(&mut straight, 20);
+
+    let mut head = build(&explicit);
+    steps(&mut head, 10);
+    let mut old = snapshot(&head, &RunProgress::default());
+    // As an older build wrote it: its case text without the key, no epoch.
+    old.case_text = bare.clone();
+    old.u64_scalars.retain(|(name, _)| name != "defaults_epoch");
+
+    let (mut resumed, _) = restore(&old, None).expect("restores");
+    assert!(!resumed.case.pressure.hydrostatic_rows, "the old default is kept");
+    assert_eq!(resumed.kept_defaults.len(), 1, "{:?}", resumed.kept_defaults);
+    assert!(resumed.kept_defaults[0].starts_with("[pressure] hydrostatic_rows = false"), "{:?}", resumed.kept_defaults);
+    assert_eq!(resumed.defaults_epoch, 0, "the resumed run carries the old epoch on");
+    steps(&mut resumed, 10);
+    assert!(bits(&resumed) == bits(&straight), "the resumed run left the old run's path");
+    // Its own checkpoints keep the old epoch, so they resume alike.
+    let again = snapshot(&resumed, &RunProgress::default());
+    assert_eq!(again.u64_scalars.iter().find(|(n, _)| n == "defaults_epoch").map(|e| e.1), Some(0));
+
+    // The same case file given with the restart: the same.
+    let (with_file, _) = restore(&old, Some(("column.toml", &bare))).expect("restores");
+    assert!(!with_file.case.pressure.hydrostatic_rows);
+
+    // A checkpoint of this build's epoch takes this build's default.
+    let mut new = old.clone();
+    new.u64_scalars.push(("defaults_epoch".into(), sphfsi::case::defaults::EPOCH));
+    let (mut now, _) = restore(&new, None).expect("restores");
+    assert!(now.case.pressure.hydrostatic_rows && now.kept_defaults.is_empty());
+    steps(&mut now, 10);
+    assert!(bits(&now) != bits(&straight), "the default made no difference here");
+
+    // Setting the new value on the restart of the old checkpoint changes the physics: refused.
+    let switch = column("hydrostatic_rows = true");
+    match restore(&old, Some(("column.toml", &switch))) {
+        Err(RestoreError::CaseChanged(what)) => assert_eq!(what, "pressure"),
+        Err(e) => panic!("another error: {e}"),
+        Ok(_) => panic!("the change of physics was accepted"),
+    }
+}
+
+/// A case the change does not touch (no free surface) keeps nothing.
+#[test]
+fn a_case_without_a_free_surface_keeps_nothing() {
+    let src = column("").replace("free_surface = true\n", "");
+    let sim = build(&src);
+    let mut snap = snapshot(&sim, &RunProgress::default());
+    snap.u64_scalars.retain(|(name, _)| name != "defaults_epoch");
+    let (resumed, _) = restore(&snap, None).expect("restores");
+    assert!(resumed.kept_defaults.is_empty(), "{:?}", resumed.kept_defaults);
+}
