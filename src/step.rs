@@ -60,6 +60,8 @@ pub struct StepSettings {
     /// force (`boundary::walls`, `[walls] pressure = "extrapolated"`) instead
     /// of being rows of the fluid's own equation.
     pub extrapolated_walls: bool,
+    /// Fluid particles behind a wall's surface line are put back on it (`walls::keep_out`).
+    pub no_penetration: bool,
     /// The pressure of fluid and walls clipped at zero after each solve or
     /// equation of state (`[pressure] clamp_negative`).
     pub clamp_negative: bool,
@@ -130,6 +132,8 @@ pub struct Scratch {
     vol0: Vec<f64>,
     /// The weakly compressible step with extrapolated walls: the pressures, the walls' extrapolated.
     wall_p: Vec<f64>,
+    /// Per particle: the no-penetration correction [δx, δy, δu, δv].
+    keep_out: Vec<[f64; 4]>,
 }
 
 /// The reference-configuration neighbours of total-Lagrangian solids, on
@@ -959,6 +963,31 @@ impl Stepper {
                 }
             });
             check_finite(step, t, "shifting", p, &[("x", &p.x), ("y", &p.y)])?;
+        }
+        if self.settings.no_penetration {
+            // 7. No particle behind a wall (walls::keep_out), on this step's neighbours.
+            let _g = tracing::info_span!("no_penetration").entered();
+            let s = &mut self.s;
+            s.keep_out.resize(n, [0.0; 4]);
+            let nl = &self.nl;
+            let pp = &*p;
+            gather(nl, &mut s.keep_out, |a, row| {
+                if pp.is_fluid(a) && pp.fixed[a] == 0 {
+                    walls::keep_out(pp, &domain, &nl.indices[row], a)
+                } else {
+                    [0.0; 4]
+                }
+            });
+            let k = &s.keep_out;
+            par::for_each_block4([&mut p.x, &mut p.y, &mut p.u, &mut p.v], |i0, [xs, ys, us, vs]| {
+                for j in 0..xs.len() {
+                    let d = k[i0 + j];
+                    xs[j] += d[0];
+                    ys[j] += d[1];
+                    us[j] += d[2];
+                    vs[j] += d[3];
+                }
+            });
         }
         periodic::wrap_positions(&domain, &mut p.x, &mut p.y);
         let pinned = self.s.pockets.pinned.iter().map(|&a| p.id[a]).min();

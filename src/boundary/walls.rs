@@ -9,7 +9,8 @@
 //! u_ab = β (u_a − u_O), β = min(β_max, 1 + d_b/d_a), where u_O
 //! is the wall velocity (that of the rigid wall particle b).
 
-use crate::particles::Particles;
+use crate::neighbours::Domain;
+use crate::particles::{Kind, Particles};
 
 /// Default cap on the extrapolation factor. Morris et al. (1997) use 1.5;
 /// with it the steady Poiseuille profile slips at the wall by 4.2 % of the peak
@@ -28,6 +29,37 @@ pub fn ghost_beta(p: &Particles, b: usize, sx: f64, sy: f64, beta_max: f64) -> f
         return beta_max;
     }
     (1.0 + d_b / d_a).min(beta_max)
+}
+
+/// The no-penetration correction of fluid particle `a` (`[walls]
+/// no_penetration`), on the current positions: with b the nearest wall
+/// particle among `neighbours` (indices of a's row) and n_b, d_b its normal
+/// and depth, a's distance to b's surface line is d = n_b·(x_a − x_b) − d_b
+/// (as in `ghost_beta`). Behind it (d < 0), a is moved back onto the line,
+/// δx = −d n_b, and its velocity relative to the wall loses the part into
+/// the wall, δu = −min(w, 0) n_b with w = n_b·(u_a − u_b): an inelastic
+/// contact. Returns [δx, δy, δu, δv], zero for a particle in front of its
+/// nearest wall particle's line or with no wall neighbour. A resolved flow
+/// never comes there; the jet's front on the elastic gate's floor did
+/// (1.3–1.5 mm deep, then expelled at 21 m/s; README, *Status*).
+pub fn keep_out(p: &Particles, domain: &Domain, neighbours: &[u32], a: usize) -> [f64; 4] {
+    let (xa, ya) = (p.x[a], p.y[a]);
+    let sep = |b: usize| (domain.min_image(0, xa - p.x[b]), domain.min_image(1, ya - p.y[b]));
+    let wall = neighbours.iter().map(|&b| b as usize).filter(|&b| p.kind_of(b) == Kind::Wall);
+    let nearest = wall.min_by(|&b, &c| {
+        let (d2b, d2c) = (sep(b), sep(c));
+        (d2b.0 * d2b.0 + d2b.1 * d2b.1).total_cmp(&(d2c.0 * d2c.0 + d2c.1 * d2c.1)).then(b.cmp(&c))
+    });
+    let Some(b) = nearest else { return [0.0; 4] };
+    let (nx, ny) = (p.wall_nx[b], p.wall_ny[b]);
+    let (sx, sy) = sep(b);
+    let d = nx * sx + ny * sy - p.wall_depth[b];
+    if d >= 0.0 || d.is_nan() {
+        return [0.0; 4];
+    }
+    let w = nx * (p.u[a] - p.u[b]) + ny * (p.v[a] - p.v[b]);
+    let k = w.min(0.0);
+    [-d * nx, -d * ny, -k * nx, -k * ny]
 }
 
 /// Extrapolated wall pressure (`[walls] pressure = "extrapolated"`): the PPE

@@ -363,6 +363,11 @@ pub struct WallSettings {
     /// in the PPE, or explicit), for free surfaces under gravity.
     #[serde(default)]
     pub pressure: WallPressureSpec,
+    /// A fluid particle that has crossed the surface line of its nearest
+    /// wall particle is put back on it and loses its velocity into the wall
+    /// (`boundary::walls::keep_out`); false.
+    #[serde(default)]
+    pub no_penetration: bool,
 }
 
 /// `[walls] pressure`.
@@ -376,7 +381,7 @@ pub enum WallPressureSpec {
 
 impl Default for WallSettings {
     fn default() -> Self {
-        WallSettings { beta_max: beta_max(), pressure: WallPressureSpec::default() }
+        WallSettings { beta_max: beta_max(), pressure: WallPressureSpec::default(), no_penetration: false }
     }
 }
 
