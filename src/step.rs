@@ -952,16 +952,7 @@ impl Stepper {
             gather_unless(&self.nl, &mut s.shift, plain, |a, row| {
                 shifting::shift(&c, &sp, (shift_fraction, dt), vol, (&p.u, &p.v), a, row)
             });
-            let shift = &s.shift;
-            par::for_each_block4([&mut p.x, &mut p.y, &mut p.u, &mut p.v], |i0, [xs, ys, us, vs]| {
-                for k in 0..xs.len() {
-                    let d = shift[i0 + k];
-                    xs[k] += d[0];
-                    ys[k] += d[1];
-                    us[k] += d[2];
-                    vs[k] += d[3];
-                }
-            });
+            add_corrections(p, &s.shift);
             check_finite(step, t, "shifting", p, &[("x", &p.x), ("y", &p.y)])?;
         }
         if self.settings.no_penetration {
@@ -978,22 +969,27 @@ impl Stepper {
                     [0.0; 4]
                 }
             });
-            let k = &s.keep_out;
-            par::for_each_block4([&mut p.x, &mut p.y, &mut p.u, &mut p.v], |i0, [xs, ys, us, vs]| {
-                for j in 0..xs.len() {
-                    let d = k[i0 + j];
-                    xs[j] += d[0];
-                    ys[j] += d[1];
-                    us[j] += d[2];
-                    vs[j] += d[3];
-                }
-            });
+            add_corrections(p, &s.keep_out);
         }
         periodic::wrap_positions(&domain, &mut p.x, &mut p.y);
         let pinned = self.s.pockets.pinned.iter().map(|&a| p.id[a]).min();
         let pockets = self.s.pockets.pinned.len() as u32;
         Ok(StepReport { dt, pressure: stats, pairs: self.nl.indices.len(), pockets, pinned })
     }
+}
+
+/// x += d[0], y += d[1], u += d[2], v += d[3] per particle: the shift and
+/// the no-penetration correction.
+fn add_corrections(p: &mut Particles, d: &[[f64; 4]]) {
+    par::for_each_block4([&mut p.x, &mut p.y, &mut p.u, &mut p.v], |i0, [xs, ys, us, vs]| {
+        for k in 0..xs.len() {
+            let c = d[i0 + k];
+            xs[k] += c[0];
+            ys[k] += c[1];
+            us[k] += c[2];
+            vs[k] += c[3];
+        }
+    });
 }
 
 /// The full-length list (n rows, empty for the particles not in `members`)

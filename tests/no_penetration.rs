@@ -3,54 +3,15 @@
 //! velocity into the wall; a flow that stays in front of its walls is left
 //! bit for bit as it is.
 
+mod common;
+
 use sphfsi::Simulation;
 use sphfsi::particles::Kind;
 
 /// A 1 cm column at rest on a floor between two side walls (free surface,
 /// extrapolated walls, cg, fixed steps of 0.25 ms), `walls` added under `[walls]`.
 fn tank(walls: &str) -> Simulation {
-    let src = format!(
-        r#"
-[case]
-name = "tank"
-[materials.water]
-density = 1000.0
-viscosity = 1.0e-3
-[particles]
-dx = 1e-3
-h_over_dx = 1.2
-[body_force]
-y = -9.81
-[[fluid]]
-material = "water"
-x = [0.0, 0.01]
-y = [0.0, 0.01]
-[[wall]]
-material = "water"
-x = [-0.006, 0.016]
-y = [-0.006, 0.0]
-normal = [0.0, 1.0]
-[[wall]]
-material = "water"
-x = [-0.006, 0.0]
-y = [0.0, 0.016]
-normal = [1.0, 0.0]
-[[wall]]
-material = "water"
-x = [0.01, 0.016]
-y = [0.0, 0.016]
-normal = [-1.0, 0.0]
-[walls]
-pressure = "extrapolated"
-{walls}
-[time]
-t_end = 0.01
-dt = 2.5e-4
-[pressure]
-solver = "cg"
-free_surface = true
-"#
-    );
+    let src = common::water_tank("tank", (0.01, 0.016), walls, "");
     let case = sphfsi::case::parse(&src, "tank.toml").expect("valid case");
     Simulation::new(case, "tank.toml", &src).expect("builds")
 }

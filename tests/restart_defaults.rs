@@ -2,54 +2,15 @@
 //! started with (src/case/defaults.rs): an upgrade does not change the
 //! physics of a run mid-way.
 
+mod common;
+
 use sphfsi::checkpoint::{RestoreError, RunProgress, restore, snapshot};
 use sphfsi::sim::Simulation;
 
 /// A 2 cm column at rest in a tank with a free surface (cg, fixed steps of
 /// 0.25 ms), with `extra` added under `[pressure]`.
 fn column(extra: &str) -> String {
-    format!(
-        r#"
-[case]
-name = "column"
-[materials.water]
-density = 1000.0
-viscosity = 1.0e-3
-[particles]
-dx = 1e-3
-h_over_dx = 1.2
-[body_force]
-y = -9.81
-[[fluid]]
-material = "water"
-x = [0.0, 0.02]
-y = [0.0, 0.02]
-[[wall]]
-material = "water"
-x = [-0.006, 0.026]
-y = [-0.006, 0.0]
-normal = [0.0, 1.0]
-[[wall]]
-material = "water"
-x = [-0.006, 0.0]
-y = [0.0, 0.026]
-normal = [1.0, 0.0]
-[[wall]]
-material = "water"
-x = [0.02, 0.026]
-y = [0.0, 0.026]
-normal = [-1.0, 0.0]
-[walls]
-pressure = "extrapolated"
-[time]
-t_end = 0.01
-dt = 2.5e-4
-[pressure]
-solver = "cg"
-free_surface = true
-{extra}
-"#
-    )
+    common::water_tank("column", (0.02, 0.026), "", extra)
 }
 
 fn build(src: &str) -> Simulation {

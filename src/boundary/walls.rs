@@ -46,11 +46,13 @@ pub fn keep_out(p: &Particles, domain: &Domain, neighbours: &[u32], a: usize) ->
     let (xa, ya) = (p.x[a], p.y[a]);
     let sep = |b: usize| (domain.min_image(0, xa - p.x[b]), domain.min_image(1, ya - p.y[b]));
     let wall = neighbours.iter().map(|&b| b as usize).filter(|&b| p.kind_of(b) == Kind::Wall);
-    let nearest = wall.min_by(|&b, &c| {
-        let (d2b, d2c) = (sep(b), sep(c));
-        (d2b.0 * d2b.0 + d2b.1 * d2b.1).total_cmp(&(d2c.0 * d2c.0 + d2c.1 * d2c.1)).then(b.cmp(&c))
-    });
-    let Some(b) = nearest else { return [0.0; 4] };
+    // The nearest, the lower index on a tie: the same whatever the row's order.
+    let r2 = |b: usize| {
+        let (sx, sy) = sep(b);
+        (sx * sx + sy * sy, b)
+    };
+    let nearest = wall.map(r2).min_by(|x, y| x.0.total_cmp(&y.0).then(x.1.cmp(&y.1)));
+    let Some((_, b)) = nearest else { return [0.0; 4] };
     let (nx, ny) = (p.wall_nx[b], p.wall_ny[b]);
     let (sx, sy) = sep(b);
     let d = nx * sx + ny * sy - p.wall_depth[b];

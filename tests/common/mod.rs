@@ -126,3 +126,54 @@ pub fn channel_errors(n: usize, couette_flow: bool, taus: &[f64], extra: &str) -
         })
         .collect()
 }
+
+/// A water column `w` × `w` (m) at Δx = 1 mm at rest on a floor between two
+/// side walls reaching to `outer` (6 mm thick: the literal values, so that
+/// no sum moves a block's edge by an ulp), under gravity, free surface,
+/// extrapolated walls, cg, fixed steps of 0.25 ms to 0.01 s; `walls` and
+/// `pressure` are added under those tables.
+pub fn water_tank(name: &str, (w, outer): (f64, f64), walls: &str, pressure: &str) -> String {
+    format!(
+        r#"
+[case]
+name = "{name}"
+[materials.water]
+density = 1000.0
+viscosity = 1.0e-3
+[particles]
+dx = 1e-3
+h_over_dx = 1.2
+[body_force]
+y = -9.81
+[[fluid]]
+material = "water"
+x = [0.0, {w}]
+y = [0.0, {w}]
+[[wall]]
+material = "water"
+x = [-0.006, {outer}]
+y = [-0.006, 0.0]
+normal = [0.0, 1.0]
+[[wall]]
+material = "water"
+x = [-0.006, 0.0]
+y = [0.0, {outer}]
+normal = [1.0, 0.0]
+[[wall]]
+material = "water"
+x = [{w}, {outer}]
+y = [0.0, {outer}]
+normal = [-1.0, 0.0]
+[walls]
+pressure = "extrapolated"
+{walls}
+[time]
+t_end = 0.01
+dt = 2.5e-4
+[pressure]
+solver = "cg"
+free_surface = true
+{pressure}
+"#
+    )
+}
