@@ -180,7 +180,7 @@ impl Simulation {
                 hydrostatic_rows: case.pressure.hydrostatic_rows,
             }),
             extrapolated_walls: case.walls.pressure == crate::case::model::WallPressureSpec::Extrapolated,
-            no_penetration: case.walls.no_penetration,
+            no_penetration: case.walls.keeps_out(case.pressure.free_surface),
             clamp_negative: case.pressure.clamp_negative,
         };
         let solver = make_solver(&case, case.pressure.solver)

@@ -134,7 +134,9 @@ fn at_rest_over(src: &str, t_end: f64) -> (f64, f64) {
 /// most, the closest pair 0.9955 Δx). With the hydrostatic rows alone (the
 /// defaults) under 5 mm/s, a tenth of the plain rows' (measured: 3.2 mm/s,
 /// the closest pair 0.833 Δx). With neither (`plain`) the same column moves
-/// at over 10 mm/s by then (measured: 69 mm/s, the closest pair 0.012 Δx).
+/// at over 10 mm/s by then (measured: 61 mm/s, the closest pair 0.108 Δx,
+/// with `no_penetration` on as by default since session 34; 69 mm/s and
+/// 0.012 Δx without it).
 /// Beyond about 0.4 s a mode of alternate columns grows from the floor's
 /// corners (0.32 mm/s at 0.5 s, a blow-up at 0.96 s; README, Status).
 #[test]

@@ -1,7 +1,7 @@
 //! `[walls] no_penetration` (boundary/walls.rs, `keep_out`): a fluid
 //! particle behind a wall's surface line is put back on it and loses its
 //! velocity into the wall; a flow that stays in front of its walls is left
-//! bit for bit as it is.
+//! bit for bit as it is. Unset, it is on where the fluid has a free surface.
 
 mod common;
 
@@ -28,7 +28,7 @@ fn state(sim: &Simulation) -> Vec<u64> {
 #[test]
 fn a_particle_in_the_floor_is_put_back_on_its_surface() {
     let mut depths = Vec::new();
-    for walls in ["no_penetration = true", ""] {
+    for walls in ["no_penetration = true", "no_penetration = false"] {
         let mut sim = tank(walls);
         let p = &mut sim.particles;
         let i = (0..p.len())
@@ -54,7 +54,7 @@ fn a_particle_in_the_floor_is_put_back_on_its_surface() {
 /// the option changes nothing, bit for bit.
 #[test]
 fn a_column_at_rest_is_left_as_it_is() {
-    let (mut with, mut without) = (tank("no_penetration = true"), tank(""));
+    let (mut with, mut without) = (tank("no_penetration = true"), tank("no_penetration = false"));
     for sim in [&mut with, &mut without] {
         for _ in 0..40 {
             let dt = sim.next_dt();
@@ -62,4 +62,30 @@ fn a_column_at_rest_is_left_as_it_is() {
         }
     }
     assert!(state(&with) == state(&without), "the option moved a column at rest");
+}
+
+/// Unset, the option follows `[pressure] free_surface`: the tank (a free
+/// surface) keeps the particle out as `no_penetration = true` does, bit for
+/// bit; the same tank without `free_surface` leaves it in the floor.
+#[test]
+fn unset_it_is_on_for_a_free_surface_only() {
+    let sink = |sim: &mut Simulation| {
+        let p = &mut sim.particles;
+        let i = (0..p.len())
+            .find(|&i| p.kind_of(i) == Kind::Fluid && (p.x[i] - 0.0045).abs() < 1e-9 && (p.y[i] - 0.0005).abs() < 1e-9)
+            .expect("the particle");
+        p.y[i] = -0.0004;
+        p.v[i] = -0.5;
+        let dt = sim.next_dt();
+        sim.step_once(dt).expect("steps");
+        state(sim)
+    };
+    let (mut on, mut unset) = (tank("no_penetration = true"), tank(""));
+    assert!(sink(&mut on) == sink(&mut unset), "unset differs from on in a free-surface tank");
+    let src = common::water_tank("tank", (0.01, 0.016), "", "").replace("free_surface = true", "free_surface = false");
+    let case = sphfsi::case::parse(&src, "tank.toml").expect("valid case");
+    assert!(!case.walls.keeps_out(case.pressure.free_surface));
+    let src_on = src.replace("[walls]\n", "[walls]\nno_penetration = true\n");
+    let case_on = sphfsi::case::parse(&src_on, "tank.toml").expect("valid case");
+    assert!(case_on.walls.keeps_out(case_on.pressure.free_surface));
 }

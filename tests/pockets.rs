@@ -8,7 +8,8 @@ use sphfsi::particles::Kind;
 
 /// A 3 cm column at rest in a tank 6 cm wide (free surface, extrapolated
 /// walls, cg, fixed steps of 0.25 ms, so that the stray particle's speed does
-/// not set the step), and two fluid particles at (46, 0.5) and (47, 0.5) mm,
+/// not set the step; `no_penetration` off, which would put them back on the
+/// floor's line after the first step), and two fluid particles at (46, 0.5) and (47, 0.5) mm,
 /// 16 mm from the column, which the tests move into the floor (the case
 /// builder refuses blocks that overlap).
 fn tank_with_a_particle_in_the_floor() -> String {
@@ -50,6 +51,7 @@ y = [0.0, 0.036]
 normal = [-1.0, 0.0]
 [walls]
 pressure = "extrapolated"
+no_penetration = false
 [time]
 t_end = 0.03
 dt = 2.5e-4

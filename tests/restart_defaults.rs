@@ -10,8 +10,17 @@ use sphfsi::sim::Simulation;
 /// A 2 cm column at rest in a tank with a free surface (cg, fixed steps of
 /// 0.25 ms), with `extra` added under `[pressure]`.
 fn column(extra: &str) -> String {
-    common::water_tank("column", (0.02, 0.026), "", extra)
+    column_with("", extra)
 }
+
+/// The same, with `walls` added under `[walls]` too.
+fn column_with(walls: &str, extra: &str) -> String {
+    common::water_tank("column", (0.02, 0.026), walls, extra)
+}
+
+/// The defaults of epoch 0 spelled out.
+const OLD_WALLS: &str = "no_penetration = false";
+const OLD_PRESSURE: &str = "hydrostatic_rows = false";
 
 fn build(src: &str) -> Simulation {
     let case = sphfsi::case::parse(src, "column.toml").expect("valid case");
@@ -31,15 +40,15 @@ fn bits(sim: &Simulation) -> Vec<u64> {
 }
 
 /// The case written as an older build would have run it: with
-/// `hydrostatic_rows = false`, the default until session 33, and a case
-/// file that does not set it. Its checkpoint (defaults epoch 0) resumes
+/// `hydrostatic_rows = false` and `no_penetration = false`, the defaults
+/// until sessions 33 and 34, and a case file that sets neither. Its checkpoint (defaults epoch 0) resumes
 /// with the old default, bit for bit as the run that set it explicitly;
 /// with this build's epoch the same state resumes with the new default and
 /// ends elsewhere; a case file that sets the new value on the restart is
 /// refused as a change of `pressure`.
 #[test]
 fn a_checkpoint_of_an_older_build_keeps_its_defaults() {
-    let (bare, explicit) = (column(""), column("hydrostatic_rows = false"));
+    let (bare, explicit) = (column(""), column_with(OLD_WALLS, OLD_PRESSURE));
     let mut straight = build(&explicit);
     steps(&mut straight, 20);
 
@@ -52,8 +61,10 @@ fn a_checkpoint_of_an_older_build_keeps_its_defaults() {
 
     let (mut resumed, _) = restore(&old, None).expect("restores");
     assert!(!resumed.case.pressure.hydrostatic_rows, "the old default is kept");
-    assert_eq!(resumed.kept_defaults.len(), 1, "{:?}", resumed.kept_defaults);
+    assert_eq!(resumed.case.walls.no_penetration, Some(false), "the old default is kept");
+    assert_eq!(resumed.kept_defaults.len(), 2, "{:?}", resumed.kept_defaults);
     assert!(resumed.kept_defaults[0].starts_with("[pressure] hydrostatic_rows = false"), "{:?}", resumed.kept_defaults);
+    assert!(resumed.kept_defaults[1].starts_with("[walls] no_penetration = false"), "{:?}", resumed.kept_defaults);
     assert_eq!(resumed.defaults_epoch, 0, "the resumed run carries the old epoch on");
     steps(&mut resumed, 10);
     assert!(bits(&resumed) == bits(&straight), "the resumed run left the old run's path");
@@ -70,6 +81,7 @@ fn a_checkpoint_of_an_older_build_keeps_its_defaults() {
     new.u64_scalars.push(("defaults_epoch".into(), sphfsi::case::defaults::EPOCH));
     let (mut now, _) = restore(&new, None).expect("restores");
     assert!(now.case.pressure.hydrostatic_rows && now.kept_defaults.is_empty());
+    assert_eq!(now.case.walls.no_penetration, Some(true));
     steps(&mut now, 10);
     assert!(bits(&now) != bits(&straight), "the default made no difference here");
 
@@ -80,6 +92,30 @@ fn a_checkpoint_of_an_older_build_keeps_its_defaults() {
         Err(e) => panic!("another error: {e}"),
         Ok(_) => panic!("the change of physics was accepted"),
     }
+    let switch = column_with("no_penetration = true", "");
+    match restore(&old, Some(("column.toml", &switch))) {
+        Err(RestoreError::CaseChanged(what)) => assert_eq!(what, "walls"),
+        Err(e) => panic!("another error: {e}"),
+        Ok(_) => panic!("the change of physics was accepted"),
+    }
+
+    // An epoch-1 checkpoint (session 33) keeps only the later change.
+    let mut one = old.clone();
+    one.u64_scalars.push(("defaults_epoch".into(), 1));
+    let (mid, _) = restore(&one, None).expect("restores");
+    assert!(mid.case.pressure.hydrostatic_rows && mid.case.walls.no_penetration == Some(false));
+    assert_eq!(mid.kept_defaults.len(), 1, "{:?}", mid.kept_defaults);
+}
+
+/// A checkpoint of this build that leaves a default unset resumes with a
+/// case file that spells that default out: the physics is the same.
+#[test]
+fn spelling_out_a_default_is_no_change() {
+    let sim = build(&column(""));
+    let snap = snapshot(&sim, &RunProgress::default());
+    let spelled = column_with("no_penetration = true", "hydrostatic_rows = true");
+    let (resumed, _) = restore(&snap, Some(("column.toml", &spelled))).expect("restores");
+    assert!(resumed.kept_defaults.is_empty());
 }
 
 /// A case the change does not touch (no free surface) keeps nothing.

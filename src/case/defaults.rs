@@ -8,7 +8,7 @@
 use super::CaseFile;
 
 /// The epoch of this build's defaults: the number of changes below.
-pub const EPOCH: u64 = 1;
+pub const EPOCH: u64 = 2;
 
 /// One change of a default.
 pub struct DefaultChange {
@@ -27,15 +27,26 @@ pub struct DefaultChange {
 }
 
 /// Every change of a default, oldest first.
-pub const CHANGES: &[DefaultChange] = &[DefaultChange {
-    epoch: 1,
-    table: "pressure",
-    key: "hydrostatic_rows",
-    old: "false",
-    since: "session 33",
-    applies: |c| c.pressure.free_surface,
-    restore: |c| c.pressure.hydrostatic_rows = false,
-}];
+pub const CHANGES: &[DefaultChange] = &[
+    DefaultChange {
+        epoch: 1,
+        table: "pressure",
+        key: "hydrostatic_rows",
+        old: "false",
+        since: "session 33",
+        applies: |c| c.pressure.free_surface,
+        restore: |c| c.pressure.hydrostatic_rows = false,
+    },
+    DefaultChange {
+        epoch: 2,
+        table: "walls",
+        key: "no_penetration",
+        old: "false",
+        since: "session 34",
+        applies: |c| c.pressure.free_surface,
+        restore: |c| c.walls.no_penetration = Some(false),
+    },
+];
 
 impl DefaultChange {
     /// `[table] key = old`, for messages.

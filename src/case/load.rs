@@ -25,11 +25,15 @@ pub fn load(path: &Path) -> Result<CaseFile, CaseError> {
 
 /// Parses and validates case text; `file` names it in errors.
 pub fn parse(src: &str, file: &str) -> Result<CaseFile, CaseError> {
-    let case: CaseFile = toml::from_str(src).map_err(|e| CaseError::Syntax {
+    let mut case: CaseFile = toml::from_str(src).map_err(|e| CaseError::Syntax {
         file: file.to_string(),
         message: e.to_string().trim_end().replace('\n', "\n    "),
     })?;
     Validator { src, file }.check(&case)?;
+    // Defaults that follow other keys, resolved here so that a case that
+    // spells out such a default equals one that leaves it unset.
+    let free_surface = case.pressure.free_surface;
+    case.walls.no_penetration.get_or_insert(free_surface);
     Ok(case)
 }
 

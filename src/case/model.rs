@@ -365,9 +365,11 @@ pub struct WallSettings {
     pub pressure: WallPressureSpec,
     /// A fluid particle that has crossed the surface line of its nearest
     /// wall particle is put back on it and loses its velocity into the wall
-    /// (`boundary::walls::keep_out`); false.
+    /// (`boundary::walls::keep_out`). Unset: on where the fluid has a free
+    /// surface (`[pressure] free_surface`), off elsewhere; `case::parse`
+    /// resolves it ([`Self::keeps_out`]).
     #[serde(default)]
-    pub no_penetration: bool,
+    pub no_penetration: Option<bool>,
 }
 
 /// `[walls] pressure`.
@@ -381,7 +383,15 @@ pub enum WallPressureSpec {
 
 impl Default for WallSettings {
     fn default() -> Self {
-        WallSettings { beta_max: beta_max(), pressure: WallPressureSpec::default(), no_penetration: false }
+        WallSettings { beta_max: beta_max(), pressure: WallPressureSpec::default(), no_penetration: None }
+    }
+}
+
+impl WallSettings {
+    /// Whether the step keeps fluid particles out of the walls: as set, or
+    /// where unset, whether the fluid has a free surface.
+    pub fn keeps_out(&self, free_surface: bool) -> bool {
+        self.no_penetration.unwrap_or(free_surface)
     }
 }
 
