@@ -219,7 +219,7 @@ fn particle_force(
     };
     let own = match solid_form {
         Some((difference, pr2)) if p.is_solid(b) && p.fixed[b] == 0 => {
-            // a_P as the step forms it (step.rs, the correction), over Δt = 1.
+            // a_P as the step forms it (step/correction.rs), over Δt = 1.
             let a = if difference {
                 pressure_gradient::pressure_velocity_difference(c, &p.mass, &p.p, &p.rho, 1.0, b, row)
             } else {

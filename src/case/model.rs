@@ -469,7 +469,7 @@ pub struct TimeSpec {
     pub positions: PositionUpdate,
 }
 
-/// `[time] positions`: the position update of the correction (step.rs).
+/// `[time] positions`: the position update of the correction (step/correction.rs).
 #[derive(Clone, Copy, Debug, Default, Deserialize, PartialEq, Eq)]
 #[serde(rename_all = "kebab-case")]
 pub enum PositionUpdate {
