@@ -94,7 +94,8 @@ fn the_gate_opens_as_in_the_experiment_over_its_first_40_ms() {
 /// The shipped case (Δx = 1 mm) over the experiment's 0.4 s: every point
 /// within 20 % of the horizontal peak. Expected to fail: in session 15's run
 /// the gate closed too early, −18.2 mm (39 % of the peak) at 0.24 s
-/// (session 33, with the hydrostatic rows: −18.1 mm, 39.1 %). `cargo test --release --test
+/// (session 33, with the hydrostatic rows: −18.1 mm, 39.1 %; session 34,
+/// with `no_penetration` on by default too: −18.2 mm, 39.3 %). `cargo test --release --test
 /// elastic_gate -- --ignored --nocapture`.
 #[test]
 #[ignore = "full resolution: about 20 min on 2 cores"]
@@ -138,7 +139,9 @@ fn published(name: &str) -> Vec<(f64, f64)> {
 /// it runs through: session 21, all 14 points of their curve (0.0247 …
 /// 0.3664 s) within 1.57 mm (3.4 % of the peak), 800 s on 2 threads.
 /// Session 33, with the hydrostatic rows on by default: within 1.62 mm
-/// (3.5 %), 749 s on one thread.
+/// (3.5 %), 749 s on one thread; session 34, with `no_penetration` on by
+/// default too: within 1.62 mm (3.5 %), 1162 s on one thread beside the
+/// other gate test.
 /// `cargo test --release --test elastic_gate -- --ignored --nocapture`.
 #[test]
 #[ignore = "full resolution: about 20 min on 2 cores"]
