@@ -95,7 +95,8 @@ fn the_gate_opens_as_in_the_experiment_over_its_first_40_ms() {
 /// within 20 % of the horizontal peak. Expected to fail: in session 15's run
 /// the gate closed too early, −18.2 mm (39 % of the peak) at 0.24 s
 /// (session 33, with the hydrostatic rows: −18.1 mm, 39.1 %; session 34,
-/// with `no_penetration` on by default too: −18.2 mm, 39.3 %). `cargo test --release --test
+/// with `no_penetration` on by default too: −18.2 mm, 39.3 %; and with
+/// symplectic positions, the free-surface default since then too: 39.3 %). `cargo test --release --test
 /// elastic_gate -- --ignored --nocapture`.
 #[test]
 #[ignore = "full resolution: about 20 min on 2 cores"]
@@ -141,7 +142,8 @@ fn published(name: &str) -> Vec<(f64, f64)> {
 /// Session 33, with the hydrostatic rows on by default: within 1.62 mm
 /// (3.5 %), 749 s on one thread; session 34, with `no_penetration` on by
 /// default too: within 1.62 mm (3.5 %), 1162 s on one thread beside the
-/// other gate test.
+/// other gate test; with symplectic positions, the free-surface default
+/// since then too: within 1.35 mm (2.9 %), 1192 s.
 /// `cargo test --release --test elastic_gate -- --ignored --nocapture`.
 #[test]
 #[ignore = "full resolution: about 20 min on 2 cores"]

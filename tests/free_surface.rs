@@ -234,11 +234,29 @@ fn wcsph_starts_at_the_density_of_its_initial_pressure() {
 /// 2 mm/s (measured 79 mm/s, the closest pair 0.19 Δx).
 #[test]
 fn symplectic_positions_keep_the_column_at_rest_longer() {
-    let src = with_rows(&column("extrapolated")).replace("t_end = 0.1", "t_end = 0.8");
-    let sym = src.replace("t_end = 0.8", "t_end = 0.8\npositions = \"symplectic\"");
+    let src = with_rows(&column("extrapolated")).replace("t_end = 0.1", "t_end = 0.8\npositions = \"central\"");
+    let sym = src.replace("positions = \"central\"", "positions = \"symplectic\"");
     let (fast_sym, close_sym) = at_rest_over(&sym, 0.8);
     let (fast, close) = at_rest_over(&src, 0.8);
     println!("over 0.8 s: symplectic {fast_sym:.3e} m/s ({close_sym:.4} Δx), central {fast:.3e} m/s ({close:.4} Δx)");
     assert!(fast_sym < 2e-4, "symplectic: the column moves at {fast_sym} m/s");
     assert!(fast > 2e-3, "central: the column moves at only {fast} m/s");
+}
+
+/// With the defaults (since session 34 `[time] positions` is symplectic
+/// where the fluid has a free surface) the column at rest over 0.8 s (2000
+/// steps) stays under 5 mm/s; the same column with seed eq. 27's central
+/// update, the default before, moves at over 10 mm/s by then, the mode of
+/// alternate columns by the floor grown (measured: at most 3.1 against 40
+/// mm/s, the closest pair 0.74 against 0.66 Δx; over 2 s, 3.6 against 70
+/// mm/s, README, Status).
+#[test]
+fn the_default_positions_keep_the_column_at_rest() {
+    let src = column("extrapolated").replace("t_end = 0.1", "t_end = 0.8");
+    let central = src.replace("t_end = 0.8", "t_end = 0.8\npositions = \"central\"");
+    let (fast, close) = at_rest_over(&src, 0.8);
+    let (fast_c, close_c) = at_rest_over(&central, 0.8);
+    println!("over 0.8 s: defaults {fast:.3e} m/s ({close:.4} Δx), central {fast_c:.3e} m/s ({close_c:.4} Δx)");
+    assert!(fast < 5e-3, "defaults: the column moves at {fast} m/s");
+    assert!(fast_c > 1e-2, "central: the column moves at only {fast_c} m/s");
 }

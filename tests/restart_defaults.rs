@@ -18,9 +18,14 @@ fn column_with(walls: &str, extra: &str) -> String {
     common::water_tank("column", (0.02, 0.026), walls, extra)
 }
 
-/// The defaults of epoch 0 spelled out.
+/// The defaults of epoch 0 spelled out (`[time] positions` is set by `old_time`).
 const OLD_WALLS: &str = "no_penetration = false";
 const OLD_PRESSURE: &str = "hydrostatic_rows = false";
+
+/// `src` with `[time] positions = "central"`, the default until session 34.
+fn old_time(src: &str) -> String {
+    src.replace("[time]\n", "[time]\npositions = \"central\"\n")
+}
 
 fn build(src: &str) -> Simulation {
     let case = sphfsi::case::parse(src, "column.toml").expect("valid case");
@@ -40,15 +45,16 @@ fn bits(sim: &Simulation) -> Vec<u64> {
 }
 
 /// The case written as an older build would have run it: with
-/// `hydrostatic_rows = false` and `no_penetration = false`, the defaults
-/// until sessions 33 and 34, and a case file that sets neither. Its checkpoint (defaults epoch 0) resumes
+/// `hydrostatic_rows = false`, `no_penetration = false` and `positions =
+/// "central"`, the defaults until sessions 33 and 34, and a case file that
+/// sets none of them. Its checkpoint (defaults epoch 0) resumes
 /// with the old default, bit for bit as the run that set it explicitly;
 /// with this build's epoch the same state resumes with the new default and
 /// ends elsewhere; a case file that sets the new value on the restart is
 /// refused as a change of `pressure`.
 #[test]
 fn a_checkpoint_of_an_older_build_keeps_its_defaults() {
-    let (bare, explicit) = (column(""), column_with(OLD_WALLS, OLD_PRESSURE));
+    let (bare, explicit) = (column(""), old_time(&column_with(OLD_WALLS, OLD_PRESSURE)));
     let mut straight = build(&explicit);
     steps(&mut straight, 20);
 
@@ -62,9 +68,10 @@ fn a_checkpoint_of_an_older_build_keeps_its_defaults() {
     let (mut resumed, _) = restore(&old, None).expect("restores");
     assert!(!resumed.case.pressure.hydrostatic_rows, "the old default is kept");
     assert_eq!(resumed.case.walls.no_penetration, Some(false), "the old default is kept");
-    assert_eq!(resumed.kept_defaults.len(), 2, "{:?}", resumed.kept_defaults);
+    assert_eq!(resumed.kept_defaults.len(), 3, "{:?}", resumed.kept_defaults);
     assert!(resumed.kept_defaults[0].starts_with("[pressure] hydrostatic_rows = false"), "{:?}", resumed.kept_defaults);
     assert!(resumed.kept_defaults[1].starts_with("[walls] no_penetration = false"), "{:?}", resumed.kept_defaults);
+    assert!(resumed.kept_defaults[2].starts_with("[time] positions = \"central\""), "{:?}", resumed.kept_defaults);
     assert_eq!(resumed.defaults_epoch, 0, "the resumed run carries the old epoch on");
     steps(&mut resumed, 10);
     assert!(bits(&resumed) == bits(&straight), "the resumed run left the old run's path");
@@ -82,6 +89,7 @@ fn a_checkpoint_of_an_older_build_keeps_its_defaults() {
     let (mut now, _) = restore(&new, None).expect("restores");
     assert!(now.case.pressure.hydrostatic_rows && now.kept_defaults.is_empty());
     assert_eq!(now.case.walls.no_penetration, Some(true));
+    assert_eq!(now.case.time.positions, Some(sphfsi::case::model::PositionUpdate::Symplectic));
     steps(&mut now, 10);
     assert!(bits(&now) != bits(&straight), "the default made no difference here");
 
@@ -99,12 +107,12 @@ fn a_checkpoint_of_an_older_build_keeps_its_defaults() {
         Ok(_) => panic!("the change of physics was accepted"),
     }
 
-    // An epoch-1 checkpoint (session 33) keeps only the later change.
+    // An epoch-1 checkpoint (session 33) keeps only the later changes.
     let mut one = old.clone();
     one.u64_scalars.push(("defaults_epoch".into(), 1));
     let (mid, _) = restore(&one, None).expect("restores");
     assert!(mid.case.pressure.hydrostatic_rows && mid.case.walls.no_penetration == Some(false));
-    assert_eq!(mid.kept_defaults.len(), 1, "{:?}", mid.kept_defaults);
+    assert_eq!(mid.kept_defaults.len(), 2, "{:?}", mid.kept_defaults);
 }
 
 /// A checkpoint of this build that leaves a default unset resumes with a
@@ -113,7 +121,8 @@ fn a_checkpoint_of_an_older_build_keeps_its_defaults() {
 fn spelling_out_a_default_is_no_change() {
     let sim = build(&column(""));
     let snap = snapshot(&sim, &RunProgress::default());
-    let spelled = column_with("no_penetration = true", "hydrostatic_rows = true");
+    let spelled = column_with("no_penetration = true", "hydrostatic_rows = true")
+        .replace("[time]\n", "[time]\npositions = \"symplectic\"\n");
     let (resumed, _) = restore(&snap, Some(("column.toml", &spelled))).expect("restores");
     assert!(resumed.kept_defaults.is_empty());
 }

@@ -8,7 +8,7 @@
 use super::CaseFile;
 
 /// The epoch of this build's defaults: the number of changes below.
-pub const EPOCH: u64 = 2;
+pub const EPOCH: u64 = 3;
 
 /// One change of a default.
 pub struct DefaultChange {
@@ -45,6 +45,15 @@ pub const CHANGES: &[DefaultChange] = &[
         since: "session 34",
         applies: |c| c.pressure.free_surface,
         restore: |c| c.walls.no_penetration = Some(false),
+    },
+    DefaultChange {
+        epoch: 3,
+        table: "time",
+        key: "positions",
+        old: "\"central\"",
+        since: "session 34",
+        applies: |c| c.pressure.free_surface,
+        restore: |c| c.time.positions = Some(super::model::PositionUpdate::Central),
     },
 ];
 

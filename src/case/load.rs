@@ -34,6 +34,7 @@ pub fn parse(src: &str, file: &str) -> Result<CaseFile, CaseError> {
     // spells out such a default equals one that leaves it unset.
     let free_surface = case.pressure.free_surface;
     case.walls.no_penetration.get_or_insert(free_surface);
+    case.time.positions.get_or_insert(if free_surface { PositionUpdate::Symplectic } else { PositionUpdate::Central });
     Ok(case)
 }
 

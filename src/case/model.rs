@@ -463,10 +463,13 @@ pub struct TimeSpec {
     /// at `max_substeps` elastic steps; default: no cap). Ignored single-rate.
     pub max_substeps: Option<u32>,
     /// How the correction moves the particles: `"central"` (seed eq. 27,
-    /// x^{n+1} = xⁿ + Δt (uⁿ + u^{n+1})/2, default) or `"symplectic"`
-    /// (x^{n+1} = xⁿ + Δt u^{n+1}); README, *Choices made*.
+    /// x^{n+1} = xⁿ + Δt (uⁿ + u^{n+1})/2) or `"symplectic"` (x^{n+1} = xⁿ +
+    /// Δt u^{n+1}); README, *Choices made*. Unset: symplectic where the fluid
+    /// has a free surface (`[pressure] free_surface`: a liquid at rest under
+    /// gravity, which nothing damps), central elsewhere; `case::parse`
+    /// resolves it.
     #[serde(default)]
-    pub positions: PositionUpdate,
+    pub positions: Option<PositionUpdate>,
 }
 
 /// `[time] positions`: the position update of the correction (step/correction.rs).
