@@ -173,7 +173,8 @@ impl Simulation {
             difference_gradient: case.pressure.gradient == crate::case::model::GradientSpec::Difference,
             neighbour_skin: case.particles.neighbour_skin,
             multirate: case.time.multirate,
-            symplectic_positions: case.time.positions == Some(crate::case::model::PositionUpdate::Symplectic),
+            symplectic_positions: case.time.position_update(case.pressure.free_surface)
+                == crate::case::model::PositionUpdate::Symplectic,
             free_surface: case.pressure.free_surface.then_some(crate::physics::free_surface::FluidSurface {
                 fraction: case.pressure.free_surface_fraction,
                 renormalised_below: case.pressure.renormalised_below,

@@ -33,8 +33,8 @@ pub fn parse(src: &str, file: &str) -> Result<CaseFile, CaseError> {
     // Defaults that follow other keys, resolved here so that a case that
     // spells out such a default equals one that leaves it unset.
     let free_surface = case.pressure.free_surface;
-    case.walls.no_penetration.get_or_insert(free_surface);
-    case.time.positions.get_or_insert(if free_surface { PositionUpdate::Symplectic } else { PositionUpdate::Central });
+    case.walls.no_penetration = Some(case.walls.keeps_out(free_surface));
+    case.time.positions = Some(case.time.position_update(free_surface));
     Ok(case)
 }
 

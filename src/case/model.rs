@@ -472,6 +472,14 @@ pub struct TimeSpec {
     pub positions: Option<PositionUpdate>,
 }
 
+impl TimeSpec {
+    /// The position update: as set, or where unset, symplectic with a free
+    /// surface and central (seed eq. 27) without.
+    pub fn position_update(&self, free_surface: bool) -> PositionUpdate {
+        self.positions.unwrap_or(if free_surface { PositionUpdate::Symplectic } else { PositionUpdate::Central })
+    }
+}
+
 /// `[time] positions`: the position update of the correction (step/correction.rs).
 #[derive(Clone, Copy, Debug, Default, Deserialize, PartialEq, Eq)]
 #[serde(rename_all = "kebab-case")]
