@@ -428,8 +428,10 @@ fn drive(
         out,
         steps: sim.step,
         steps_this_run,
-        particles: n,
-        fluid_particles: nf,
+        // The counts where the run stopped (open boundaries add and remove
+        // particles); the rate is over the count it started with.
+        particles: sim.particles.len(),
+        fluid_particles: sim.particles.count(crate::particles::Kind::Fluid),
         wall_seconds: wall,
         particle_steps_per_second: n as f64 * steps_this_run as f64 / wall.max(1e-12),
         mean_pressure_iterations: sim.pressure_iterations as f64 / sim.step.max(1) as f64,
