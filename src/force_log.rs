@@ -2,7 +2,10 @@
 //! (`forces.rs`, `surface_pressure.rs`; the `surface_pressure` columns of a
 //! coupled elastic body are its own pressure force, `forces::BodyForce`),
 //! a row at every output or, with
-//! `[output] forces_every`, on a cadence of its own.
+//! `[output] forces_every`, on a cadence of its own. A body with a box
+//! (`[[force]] box_x, box_y`) has four more columns: the momentum balance
+//! over the box, B (N/m), and the box's momentum M (kg/s per metre), from
+//! which the force is B − dM/dt (`control_volume.rs`).
 //!
 //! On its own cadence a row follows the first step that reaches each
 //! multiple k·Δ of the interval (every step for Δ = 0). Steps are not
@@ -21,6 +24,7 @@
 //! its next slot from t by the rule that wrote them ([`next_slot`]): the
 //! file is the uninterrupted run's.
 
+use crate::control_volume::ControlVolume;
 use crate::sim::Simulation;
 use sphfsi_io::csv::{CsvError, CsvWriter};
 use std::path::Path;
@@ -58,6 +62,7 @@ enum Cadence {
 pub struct ForceLog {
     bodies: Vec<(String, Vec<u32>)>,
     surface: Vec<Option<crate::surface_pressure::Pieces>>,
+    boxes: Vec<Option<ControlVolume>>,
     file: CsvWriter,
     cadence: Cadence,
 }
@@ -72,11 +77,22 @@ impl ForceLog {
             return Ok(None);
         }
         let surface = crate::surface_pressure::body_samples(&sim.case, &bodies);
+        let boxes: Vec<Option<ControlVolume>> = sim
+            .case
+            .force
+            .iter()
+            .map(|f| Some(ControlVolume::new(f.box_x?, f.box_y?, 0.5 * sim.case.particles.dx)))
+            .collect();
         let mut header = vec!["t".to_string()];
-        for (name, _) in &bodies {
+        for ((name, _), cv) in bodies.iter().zip(&boxes) {
             for part in ["pressure", "viscous", "total", "surface_pressure"] {
                 header.push(format!("{name}_fx_{part}"));
                 header.push(format!("{name}_fy_{part}"));
+            }
+            if cv.is_some() {
+                for col in ["fx_box", "fy_box", "px_box", "py_box"] {
+                    header.push(format!("{name}_{col}"));
+                }
             }
         }
         let header: Vec<&str> = header.iter().map(|s| s.as_str()).collect();
@@ -91,7 +107,7 @@ impl ForceLog {
         } else {
             CsvWriter::resume(&path, &header, if cadence == Cadence::Outputs { last_output_t } else { sim.t })?
         };
-        Ok(Some(ForceLog { bodies, surface, file, cadence }))
+        Ok(Some(ForceLog { bodies, surface, boxes, file, cadence }))
     }
 
     /// At an output: a row when the forces follow the outputs.
@@ -122,12 +138,18 @@ impl ForceLog {
             let _g = tracing::info_span!("forces_surface").entered();
             crate::surface_pressure::surface_pressure(sim, &self.surface)
         };
-        for (f, su) in crate::forces::forces(sim, &self.bodies).into_iter().zip(on_surface) {
+        let forces = crate::forces::forces(sim, &self.bodies);
+        for ((f, su), cv) in forces.into_iter().zip(on_surface).zip(&self.boxes) {
             let (pr, vi) = (f.pressure, f.viscous);
             // The surface columns: the integral on a rigid body's shape, or a
             // coupled elastic body's own pressure force (forces.rs).
             let su = if su[0].is_nan() { f.solid_pressure } else { su };
             row.extend([pr[0], pr[1], vi[0], vi[1], pr[0] + vi[0], pr[1] + vi[1], su[0], su[1]]);
+            if let Some(cv) = cv {
+                let _g = tracing::info_span!("forces_box").entered();
+                let b = crate::control_volume::balance(sim, cv);
+                row.extend([b.boundary[0], b.boundary[1], b.momentum[0], b.momentum[1]]);
+            }
         }
         self.file.row(&row)
     }

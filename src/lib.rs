@@ -24,6 +24,7 @@ pub mod case;
 pub mod channel;
 pub mod checkpoint;
 pub mod compare;
+pub mod control_volume;
 pub mod force_log;
 pub mod forces;
 pub mod kernel;

@@ -17,6 +17,10 @@ pub enum CsvError {
     Io { path: String, source: std::io::Error },
     #[error("{path}: row has {got} values, header has {want}")]
     Width { path: String, got: usize, want: usize },
+    #[error(
+        "{path}: its columns are `{found}`, this run writes `{expected}` (did the case's [[force]], [[section]] or probes change since the checkpoint?); move the file away and resume again to start a new one from the checkpoint's time"
+    )]
+    Header { path: String, found: String, expected: String },
 }
 
 impl CsvWriter {
@@ -34,15 +38,23 @@ impl CsvWriter {
     /// the rows whose first column is ≤ `t_max` (rows written after the
     /// checkpoint the run restarts from are dropped, so none is duplicated),
     /// rewrites the file atomically and appends from there. A missing file is
-    /// created as by [`CsvWriter::create`].
+    /// created as by [`CsvWriter::create`]; one with another header is
+    /// refused ([`CsvError::Header`]), not appended to with rows of another
+    /// width.
     pub fn resume(path: &Path, header: &[&str], t_max: f64) -> Result<Self, CsvError> {
         let io = |source| CsvError::Io { path: path.display().to_string(), source };
         let text = match std::fs::read_to_string(path) {
-            Ok(t) => t,
+            Ok(t) if !t.is_empty() => t,
+            Ok(_) => return Self::create(path, header),
             Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Self::create(path, header),
             Err(e) => return Err(io(e)),
         };
-        let mut kept = format!("{}\n", header.join(","));
+        let expected = header.join(",");
+        let found = text.lines().next().unwrap_or("");
+        if found != expected {
+            return Err(CsvError::Header { path: path.display().to_string(), found: found.to_string(), expected });
+        }
+        let mut kept = format!("{expected}\n");
         for line in text.lines().skip(1) {
             let first = line.split(',').next().and_then(|v| v.parse::<f64>().ok());
             if first.is_some_and(|t| t <= t_max) {
@@ -103,6 +115,12 @@ mod tests {
         // Resuming from t = 0.75 drops the row at t = 1 and appends after 0.75.
         let mut w = CsvWriter::resume(&p, &["t", "u"], 0.75).unwrap();
         w.row(&[1.0, 3.0]).unwrap();
+        assert_eq!(std::fs::read_to_string(&p).unwrap(), "t,u\n5e-1,-1.25e-5\n7.5e-1,1e0\n1e0,3e0\n");
+        drop(w);
+        // Another header is refused and the file left as it was.
+        let e = CsvWriter::resume(&p, &["t", "u", "v"], 0.75).err().unwrap();
+        assert!(matches!(e, CsvError::Header { .. }), "{e}");
+        assert!(e.to_string().contains("`t,u`") && e.to_string().contains("`t,u,v`"), "{e}");
         assert_eq!(std::fs::read_to_string(&p).unwrap(), "t,u\n5e-1,-1.25e-5\n7.5e-1,1e0\n1e0,3e0\n");
     }
 

@@ -149,6 +149,42 @@ impl Validator<'_> {
         Ok(())
     }
 
+    /// A `[[force]]` box: both extents or neither, ordered and finite, off
+    /// every periodic axis, and holding each of the body's blocks with a
+    /// kernel support (`reach`) of fluid between block and box.
+    fn force_box(&self, case: &CaseFile, loc: Loc, f: &ForceSpec, reach: f64) -> Result<(), CaseError> {
+        let (bx, by) = match (f.box_x, f.box_y) {
+            (None, None) => return Ok(()),
+            (Some(x), Some(y)) => (x, y),
+            (None, Some(_)) => return Err(self.err(loc, "box_x", "is missing; box_y needs it (both or neither)")),
+            (Some(_), None) => return Err(self.err(loc, "box_y", "is missing; box_x needs it (both or neither)")),
+        };
+        for (key, r) in [("box_x", bx), ("box_y", by)] {
+            if !(r[0].is_finite() && r[1].is_finite() && r[0] < r[1]) {
+                return Err(self.err(loc, key, format!("is {r:?}; expected [lo, hi] with lo < hi (m)")));
+            }
+        }
+        for (key, periodic) in [("box_x", case.domain.periodic_x), ("box_y", case.domain.periodic_y)] {
+            if periodic.is_some() {
+                return Err(self.err(loc, key, "is given on a periodic axis; a box needs a case open along both axes"));
+            }
+        }
+        let extents =
+            case.wall.iter().map(|w| (&w.name, w.x, w.y)).chain(case.solid.iter().map(|s| (&s.name, s.x, s.y)));
+        for (name, x, y) in extents.filter(|(n, _, _)| f.blocks.contains(n)) {
+            if !(x[0] - reach >= bx[0] && x[1] + reach <= bx[1] && y[0] - reach >= by[0] && y[1] + reach <= by[1]) {
+                return Err(self.err(
+                    loc,
+                    "box_x",
+                    format!(
+                        "with box_y, the box {bx:?} × {by:?} m does not hold block `{name}` ({x:?} × {y:?} m) with a kernel support ({reach} m) of fluid around it"
+                    ),
+                ));
+            }
+        }
+        Ok(())
+    }
+
     fn positive(&self, loc: Loc, key: &str, v: f64, unit: &str) -> Result<(), CaseError> {
         if !(v.is_finite() && v > 0.0) {
             return Err(self.err(loc, key, format!("is {v}; expected a positive number ({unit})")));
@@ -470,6 +506,7 @@ impl Validator<'_> {
                     ));
                 }
             }
+            self.force_box(case, loc, f, kernel::SUPPORT * h)?;
         }
         for (i, sec) in case.section.iter().enumerate() {
             let loc = Loc { table: "section", index: Some(i) };

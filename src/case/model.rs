@@ -274,6 +274,13 @@ pub struct OutletSpec {
 pub struct ForceSpec {
     pub name: String,
     pub blocks: Vec<String>,
+    /// A box [x0, x1] × [y0, y1] (m) around the body, in the fluid: forces.csv
+    /// then also has the force from the momentum balance over it
+    /// (`control_volume.rs`). Both or neither.
+    #[serde(default)]
+    pub box_x: Option<[f64; 2]>,
+    #[serde(default)]
+    pub box_y: Option<[f64; 2]>,
 }
 
 /// A cross-section x = const for the volume rate Q = ∫u dy and the mean pressure.
