@@ -106,6 +106,75 @@ fn exact_fields_give_their_balances() {
     assert!(bal.boundary[0].abs() < 2e-3 * part && bal.boundary[1].abs() < 2e-3 * part, "{:?}", bal.boundary);
 }
 
+/// The tank without its block (and without the `[[force]]` naming it).
+fn empty_tank() -> String {
+    let src = tank("").replace("[[force]]\nname = \"block\"\nblocks = [\"block\"]\n", "");
+    let (i, j) = (src.find("[[wall]]\nname = \"block\"").unwrap(), src.find("[time]").unwrap());
+    format!("{}{}", &src[..i], &src[j..])
+}
+
+/// The block submerged in the tank at rest carries its buoyancy,
+/// ρ g V = 1000 · 9.81 · 8e-5 = 0.785 N/m upward, after 20 ms from rest: as
+/// the balance of the box around it less that of the same box in the tank
+/// without the block, and as the pair sum of `forces.rs`. The empty box
+/// reads 0.02 N/m itself, 0.5 % of the weight of its water (4.3 N/m): the
+/// projection's hydrostatic gradient is 1 % short of ρ0 g in this tank, and
+/// it is the same with the block. The surface integral
+/// (`surface_pressure.rs`) is printed beside them; it reads 18 % low here,
+/// at the block's corners.
+#[test]
+fn a_submerged_block_at_rest_carries_its_buoyancy() {
+    let cv = ControlVolume::new([0.004, 0.026], [0.002, 0.022], 0.5e-3);
+    let mut with = sim(&tank(BOX));
+    let mut without = sim(&empty_tank());
+    with.advance_to(0.02, |_| {}).unwrap();
+    without.advance_to(0.02, |_| {}).unwrap();
+    let (b1, b0) = (balance(&with, &cv), balance(&without, &cv));
+    let bodies = sphfsi::forces::body_blocks(&with.case);
+    let pairs = sphfsi::forces::forces(&with, &bodies)[0];
+    let pieces = sphfsi::surface_pressure::body_samples(&with.case, &bodies);
+    let surface = sphfsi::surface_pressure::surface_pressure(&with, &pieces)[0];
+    let buoyancy = RHO * G * 8.0e-5;
+    let pair_y = pairs.pressure[1] + pairs.viscous[1];
+    eprintln!(
+        "box {:?}, empty box {:?} N/m; pair sum {pair_y:.5}, surface {:.5} (+ viscous); buoyancy {buoyancy:.5} N/m",
+        b1.boundary,
+        b0.boundary,
+        surface[1] + pairs.viscous[1]
+    );
+    // The block drives no motion and opens no free surface: the tank's
+    // fastest particle is no faster than in the empty tank (twice, at
+    // most), and P = 0 only in the surface rows (y > 27 mm). Beside the
+    // block's corners the fluid rows level with its faces were pushed onto
+    // the faces' lines in the first step, and its underside was taken for a
+    // dry ceiling with P = 0 (`walls::keep_out`, `free_surface::dry_wall`):
+    // the tank then moved at 0.2 m/s, and the pair sum read 0.67 N/m.
+    let vmax = |s: &Simulation| {
+        let p = &s.particles;
+        (0..p.len()).filter(|&i| p.is_fluid(i)).map(|i| p.u[i].hypot(p.v[i])).fold(0.0, f64::max)
+    };
+    let (v1, v0) = (vmax(&with), vmax(&without));
+    let p = &with.particles;
+    let holes: Vec<(f64, f64)> =
+        (0..p.len()).filter(|&i| p.is_fluid(i) && p.p[i] == 0.0 && p.y[i] < 0.027).map(|i| (p.x[i], p.y[i])).collect();
+    eprintln!("largest speed {v1:.3e} m/s with the block, {v0:.3e} without");
+    assert!(v1 < 2.0 * v0, "{v1} against {v0}");
+    assert!(holes.is_empty(), "P = 0 below the surface at {holes:?}");
+    let fy = b1.boundary[1] - b0.boundary[1];
+    assert!((fy - buoyancy).abs() < 0.01 * buoyancy, "box less empty box: {fy} against {buoyancy}");
+    assert!(b1.boundary[0].abs() < 0.01 * buoyancy, "{:?}", b1.boundary);
+    assert!((pair_y - buoyancy).abs() < 0.01 * buoyancy, "pair sum {pair_y} against {buoyancy}");
+    // Nearly at rest: the box's dM/dt over the last 5 ms is below 1 % of the
+    // buoyancy, so B alone is the force to within the tolerance above.
+    let m_before = {
+        let mut s = sim(&tank(BOX));
+        s.advance_to(0.015, |_| {}).unwrap();
+        balance(&s, &cv).momentum
+    };
+    let dmdt = (b1.momentum[1] - m_before[1]) / 0.005;
+    assert!(dmdt.abs() < 0.01 * buoyancy, "dM/dt = {dmdt} N/m");
+}
+
 /// forces.csv of a run with a box carries the balance in four columns, the
 /// values of [`balance`] on the run's state.
 #[test]

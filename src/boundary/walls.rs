@@ -35,7 +35,8 @@ pub fn ghost_beta(p: &Particles, b: usize, sx: f64, sy: f64, beta_max: f64) -> f
 /// no_penetration`), on the current positions: with b the nearest wall
 /// particle among `neighbours` (indices of a's row) and n_b, d_b its normal
 /// and depth, a's distance to b's surface line is d = n_b·(x_a − x_b) − d_b
-/// (as in `ghost_beta`). Behind it (d < 0), a is moved back onto the line,
+/// (as in `ghost_beta`). Inside b's lattice cell (|x_a − x_b|, |y_a − y_b| ≤
+/// Δx_b/2: inside the wall) and behind the line (d < 0), a is moved back onto the line,
 /// δx = −d n_b, and its velocity relative to the wall loses the part into
 /// the wall, δu = −min(w, 0) n_b with w = n_b·(u_a − u_b): an inelastic
 /// contact. Returns [δx, δy, δu, δv], zero for a particle in front of its
@@ -55,6 +56,16 @@ pub fn keep_out(p: &Particles, domain: &Domain, neighbours: &[u32], a: usize) ->
     let Some((_, b)) = nearest else { return [0.0; 4] };
     let (nx, ny) = (p.wall_nx[b], p.wall_ny[b]);
     let (sx, sy) = sep(b);
+    // Inside the wall only in b's own lattice cell: the walls are lattice
+    // points, so the union of their cells is the wall, and a point in it lies
+    // in its nearest wall particle's cell. Beside a convex corner a particle
+    // can be behind the corner particle's line and still outside the wall
+    // (a block submerged in a tank at rest had the fluid rows level with its
+    // faces pushed onto their lines in the first step).
+    let half = 0.5 * (p.mass[b] / p.rho0[b]).sqrt();
+    if sx.abs() > half || sy.abs() > half {
+        return [0.0; 4];
+    }
     let d = nx * sx + ny * sy - p.wall_depth[b];
     if d >= 0.0 || d.is_nan() {
         return [0.0; 4];

@@ -226,7 +226,12 @@ pub fn mark(
 /// column), which pushed the surface's corner particles off the wall until
 /// the column sloshed. A wall's outer face (void behind it) and its deep
 /// layers stay unknowns: held at P = 0 they drew the wall's pressure down and
-/// the fluid into the floor.
+/// the fluid into the floor. A face that looks down (n_w·g ≥ |g|/2) with
+/// liquid against it ([`touches`]: in front of w within its depth and 1.5
+/// spacings, half a spacing across) is wet however far below the rest of
+/// the liquid lies: a block submerged in a tank at rest had its underside
+/// taken for a dry ceiling, P = 0 there opened a surface in the liquid
+/// below it, and the tank moved at 0.2 m/s (`tests/control_volume.rs`).
 pub fn dry_wall(c: &Ctx, g: [f64; 2], w: usize, row: std::ops::Range<usize>) -> bool {
     let p = c.p;
     let sdx = (p.mass[w] / p.rho0[w]).sqrt();
@@ -235,6 +240,10 @@ pub fn dry_wall(c: &Ctx, g: [f64; 2], w: usize, row: std::ops::Range<usize>) -> 
     let (mut gx, mut gy) = (0.0, 0.0);
     let mut wet = false;
     let xa = c.pairs.pos(w);
+    let n = [p.wall_nx[w], p.wall_ny[w]];
+    // A face that looks down (a lid, a submerged body's underside: n·g ≥
+    // |g|/2) is wet where liquid touches it from below.
+    let ceiling = gnorm > 0.0 && g[0] * n[0] + g[1] * n[1] >= 0.5 * gnorm;
     for k in row {
         let b = c.nl.indices[k] as usize;
         // sep_from: x_w − x_b.
@@ -242,6 +251,9 @@ pub fn dry_wall(c: &Ctx, g: [f64; 2], w: usize, row: std::ops::Range<usize>) -> 
         if p.is_liquid(b) {
             // Liquid not clearly below w: w is wet.
             if gnorm == 0.0 || -(g[0] * dx + g[1] * dy) <= 0.25 * gnorm * sdx {
+                return false;
+            }
+            if ceiling && touches(n, p.wall_depth[w], sdx, [-dx, -dy]) {
                 return false;
             }
             wet = true;
@@ -260,6 +272,16 @@ pub fn dry_wall(c: &Ctx, g: [f64; 2], w: usize, row: std::ops::Range<usize>) -> 
     }
     let theta0 = super::density_relaxation::lattice_volume_fraction(sdx, p.h[w]);
     theta / theta0 < SOLID_FRACTION && -(gx * p.wall_nx[w] + gy * p.wall_ny[w]) > 0.0
+}
+
+/// Whether liquid at `r` = x_liquid − x_w lies against the face of wall
+/// particle w (normal `n`, `depth` behind its surface): in front of it,
+/// within the depth and 1.5 spacings along n and half a spacing across,
+/// the lattice's neighbour in contact.
+fn touches(n: [f64; 2], depth: f64, sdx: f64, r: [f64; 2]) -> bool {
+    let along = r[0] * n[0] + r[1] * n[1];
+    let across = (r[0] * n[1] - r[1] * n[0]).abs();
+    along > 0.0 && along <= depth + 1.5 * sdx && across <= 0.5 * sdx
 }
 
 /// Zeroes the PPE entries of row `a` that pair it with a dry wall (`dry`
