@@ -13,17 +13,26 @@
 //! estimators that read the body's particles (`forces.rs`, the pair sum;
 //! `surface_pressure.rs`, −∮ P n ds on the body's shape): neither the
 //! pressure next to the body nor the pressure level enters (∮ n ds = 0 on
-//! the closed Γ). forces.csv carries B = ∮_Γ(…) ds + ∫ ρ g dV and the box's
-//! momentum M = ∫ ρ u dV (Σ m u over its fluid particles) at each row, so
-//! the mean force over a window [t0, t1] is mean(B) − (M(t1) − M(t0))/(t1 − t0)
-//! (`tools/cv_force.py --forces`); in a steady flow the second term is small.
+//! the closed Γ). forces.csv carries B = ∮_Γ(…) ds + ∫ ρ g dV
+//! (`NAME_bx_box`, `NAME_by_box`) and the box's momentum M = ∫ ρ u dV (Σ m u
+//! over its fluid particles; `NAME_px_box`, `NAME_py_box`) at each row. B is
+//! the force only where the box's momentum holds still: the mean force over
+//! a window [t0, t1] is mean(B) − (M(t1) − M(t0))/(t1 − t0) (`tools/cv_force.py
+//! --forces`). Both B and ∫ ρ g dV scale with the box: where they are large
+//! against the body's force (a body in a liquid under gravity), the
+//! projection's own hydrostatic error shows in B (a box in a tank at rest
+//! with no body reads 0.5 % of the weight of its water,
+//! `tests/control_volume.rs`), and a box no larger than it needs is best.
 //!
 //! On Γ, at midpoints of segments of Δx/2, u, v, P and ρ with the velocity's
 //! gradient are the linear moving-least-squares fit of the fluid particles
-//! (weights V_a W(r, h_a), as in `surface_pressure.rs`). A point with fewer
-//! than three fluid particles in reach, or collinear ones, makes the row NaN:
-//! the box then leaves the fluid. Sums run in index order and over Γ in a
-//! fixed order: independent of the thread count.
+//! (weights V_a W(r, h_a), as in `surface_pressure.rs`). A point whose
+//! fluid fills less than 0.9 of a support (Σ V_a W < 0.9: a wall, a free
+//! surface or a buffer within reach), or whose fit is near singular, makes
+//! the row NaN: the box must keep a kernel support of fluid around its
+//! boundary (`case::load` checks what the case fixes: blocks and buffers).
+//! Sums run over the cells of the band and each cell's particles in index
+//! order, and over Γ in a fixed order: independent of the thread count.
 
 use crate::kernel;
 use crate::sim::Simulation;
@@ -167,7 +176,8 @@ impl Band {
                 }
             }
         }
-        if count < 3 {
+        // Σ V_a W about 1 in a full support: less, and the fit extrapolates.
+        if count < 3 || m[0][0] < 0.9 {
             return None;
         }
         let mut out = [[0.0; 3]; 5];
@@ -179,14 +189,15 @@ impl Band {
 }
 
 /// The solution of m c = r by Cramer's rule; None when m is near singular
-/// (its determinant below 1e-9 of the product of its diagonal).
+/// (its determinant below 1e-6 of the product of its diagonal, as in
+/// `surface_pressure.rs`).
 fn solve3(m: &[[f64; 3]; 3], r: &[f64; 3]) -> Option<[f64; 3]> {
     let det = |a: &[[f64; 3]; 3]| {
         a[0][0] * (a[1][1] * a[2][2] - a[1][2] * a[2][1]) - a[0][1] * (a[1][0] * a[2][2] - a[1][2] * a[2][0])
             + a[0][2] * (a[1][0] * a[2][1] - a[1][1] * a[2][0])
     };
     let d = det(m);
-    if !d.is_finite() || d.abs() <= 1e-9 * (m[0][0] * m[1][1] * m[2][2]).abs() {
+    if !d.is_finite() || d.abs() <= 1e-6 * (m[0][0] * m[1][1] * m[2][2]).abs() {
         return None;
     }
     let mut c = [0.0; 3];

@@ -4,8 +4,9 @@
 //! a row at every output or, with
 //! `[output] forces_every`, on a cadence of its own. A body with a box
 //! (`[[force]] box_x, box_y`) has four more columns: the momentum balance
-//! over the box, B (N/m), and the box's momentum M (kg/s per metre), from
-//! which the force is B − dM/dt (`control_volume.rs`).
+//! over the box, B (`_bx_box`, `_by_box`, N/m), and the box's momentum M
+//! (`_px_box`, `_py_box`, kg/s per metre), from which the force is
+//! B − dM/dt (`control_volume.rs`).
 //!
 //! On its own cadence a row follows the first step that reaches each
 //! multiple k·Δ of the interval (every step for Δ = 0). Steps are not
@@ -90,7 +91,7 @@ impl ForceLog {
                 header.push(format!("{name}_fy_{part}"));
             }
             if cv.is_some() {
-                for col in ["fx_box", "fy_box", "px_box", "py_box"] {
+                for col in ["bx_box", "by_box", "px_box", "py_box"] {
                     header.push(format!("{name}_{col}"));
                 }
             }

@@ -61,7 +61,7 @@ blocks = ["block"]
     )
 }
 
-const BOX: &str = "box_x = [0.004, 0.026]\nbox_y = [0.002, 0.022]";
+const BOX: &str = "box_x = [0.004, 0.026]\nbox_y = [0.004, 0.022]";
 
 fn sim(src: &str) -> Simulation {
     let c = sphfsi::case::parse(src, "tank.toml").unwrap();
@@ -78,8 +78,8 @@ fn sim(src: &str) -> Simulation {
 fn exact_fields_give_their_balances() {
     let mut s = sim(&tank(""));
     s.stepper.settings.body_force = Default::default();
-    let cv = ControlVolume::new([0.004, 0.026], [0.002, 0.022], 0.5e-3);
-    let area = 0.022 * 0.020;
+    let cv = ControlVolume::new([0.004, 0.026], [0.004, 0.022], 0.5e-3);
+    let area = 0.022 * 0.018;
     let (a, b) = (3.0e3, -2.0e3);
     let p = &mut s.particles;
     for i in 0..p.len() {
@@ -100,7 +100,7 @@ fn exact_fields_give_their_balances() {
         p.p[i] = -0.5 * RHO * k * k * (x * x + y * y);
     }
     let bal = balance(&s, &cv);
-    // Each part is ρa²A x̄ = 1000 · 400 · 4.4e-4 · 0.015 = 2.64 N/m along x.
+    // Each part is ρa²A x̄ = 1000 · 400 · 3.96e-4 · 0.015 = 2.38 N/m along x.
     let part = RHO * k * k * area * 0.015;
     eprintln!("stagnation flow: B = {:?} N/m against parts of {part} N/m", bal.boundary);
     assert!(bal.boundary[0].abs() < 2e-3 * part && bal.boundary[1].abs() < 2e-3 * part, "{:?}", bal.boundary);
@@ -116,15 +116,18 @@ fn empty_tank() -> String {
 /// The block submerged in the tank at rest carries its buoyancy,
 /// ρ g V = 1000 · 9.81 · 8e-5 = 0.785 N/m upward, after 20 ms from rest: as
 /// the balance of the box around it less that of the same box in the tank
-/// without the block, and as the pair sum of `forces.rs`. The empty box
-/// reads 0.02 N/m itself, 0.5 % of the weight of its water (4.3 N/m): the
-/// projection's hydrostatic gradient is 1 % short of ρ0 g in this tank, and
-/// it is the same with the block. The surface integral
-/// (`surface_pressure.rs`) is printed beside them; it reads 18 % low here,
-/// at the block's corners.
+/// without the block, and as the pair sum of `forces.rs`. Measured: the
+/// pair sum 0.7857 N/m (+0.11 %); the box 0.7915 less the empty box's
+/// 0.0131, 0.7784 (−0.82 %; with the box 2 mm taller at the bottom,
+/// +0.18 %). The empty box's reading, 0.4 % of the weight of its water
+/// (3.9 N/m), is the projection's hydrostatic gradient, 1 % short of ρ0 g
+/// in this tank, and the block changes it near itself: at this size the
+/// box's balance is good to about 1 % of the buoyancy. The surface
+/// integral (`surface_pressure.rs`) is printed beside them; it reads 18 %
+/// low here, at the block's corners.
 #[test]
 fn a_submerged_block_at_rest_carries_its_buoyancy() {
-    let cv = ControlVolume::new([0.004, 0.026], [0.002, 0.022], 0.5e-3);
+    let cv = ControlVolume::new([0.004, 0.026], [0.004, 0.022], 0.5e-3);
     let mut with = sim(&tank(BOX));
     let mut without = sim(&empty_tank());
     with.advance_to(0.02, |_| {}).unwrap();
@@ -194,13 +197,13 @@ fn forces_csv_has_the_box_columns() {
     let text = std::fs::read_to_string(out.join("forces.csv")).unwrap();
     let header: Vec<&str> = text.lines().next().unwrap().split(',').collect();
     let tail: Vec<&str> = header.iter().rev().take(4).rev().copied().collect();
-    assert_eq!(tail, ["block_fx_box", "block_fy_box", "block_px_box", "block_py_box"], "{header:?}");
+    assert_eq!(tail, ["block_bx_box", "block_by_box", "block_px_box", "block_py_box"], "{header:?}");
     let last: Vec<f64> = text.lines().last().unwrap().split(',').map(|v| v.parse().unwrap()).collect();
     assert_eq!(last.len(), header.len());
     // The run's final state, from its final checkpoint.
     let rec = sphfsi_io::checkpoint::newest_valid(&out.join("checkpoints")).unwrap();
     let (s, _) = sphfsi::checkpoint::restore(&rec.newest.expect("a final checkpoint").1, None).unwrap();
-    let cv = ControlVolume::new([0.004, 0.026], [0.002, 0.022], 0.5e-3);
+    let cv = ControlVolume::new([0.004, 0.026], [0.004, 0.022], 0.5e-3);
     let b = balance(&s, &cv);
     assert_eq!(last[0], s.t);
     assert_eq!(&last[last.len() - 4..], &[b.boundary[0], b.boundary[1], b.momentum[0], b.momentum[1]]);
@@ -222,12 +225,30 @@ fn error_of(src: &str) -> String {
 fn bad_boxes_are_refused() {
     let e = error_of(&tank("box_x = [0.004, 0.026]"));
     assert!(e.contains("force[0].box_y") && e.contains("both or neither"), "{e}");
-    let e = error_of(&tank("box_x = [0.026, 0.004]\nbox_y = [0.002, 0.022]"));
+    let e = error_of(&tank("box_x = [0.026, 0.004]\nbox_y = [0.004, 0.022]"));
     assert!(e.contains("force[0].box_x") && e.contains("lo < hi"), "{e}");
     // 2 mm of fluid between block and box, under a kernel support (3.6 mm).
-    let e = error_of(&tank("box_x = [0.008, 0.026]\nbox_y = [0.002, 0.022]"));
+    let e = error_of(&tank("box_x = [0.008, 0.026]\nbox_y = [0.004, 0.022]"));
     assert!(e.contains("force[0].box_x") && e.contains("`block`") && e.contains("kernel support"), "{e}");
     let periodic = tank(BOX).replace("[[fluid]]", "[domain]\nperiodic_x = [0.0, 0.03]\n[[fluid]]");
     let e = error_of(&periodic);
     assert!(e.contains("force[0].box_x") && e.contains("periodic"), "{e}");
+    // Within a support of the floor (y = 0): the box would read the wall.
+    let e = error_of(&tank("box_x = [0.004, 0.026]\nbox_y = [0.002, 0.022]"));
+    assert!(e.contains("force[0].box_x") && e.contains("reaches block"), "{e}");
+    // Past the fluid: refused, not allocated.
+    let e = error_of(&tank("box_x = [-1e300, 1e300]\nbox_y = [0.004, 0.022]"));
+    assert!(e.contains("force[0].box_x") && (e.contains("reaches block") || e.contains("leaves")), "{e}");
+}
+
+/// A box whose boundary runs along the free surface reads NaN: its fits
+/// there would extrapolate into the air.
+#[test]
+fn a_box_at_the_free_surface_reads_nan() {
+    let s = sim(&tank(BOX));
+    let near_surface = ControlVolume::new([0.004, 0.026], [0.004, 0.030], 0.5e-3);
+    let b = balance(&s, &near_surface);
+    assert!(b.boundary[0].is_nan() && b.boundary[1].is_nan(), "{:?}", b.boundary);
+    assert!(b.momentum[1].is_finite());
+    assert!(balance(&s, &ControlVolume::new([0.004, 0.026], [0.004, 0.022], 0.5e-3)).boundary[1].is_finite());
 }

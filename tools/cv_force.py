@@ -20,9 +20,13 @@ agree with each other, the flow is. A uniform pressure level drops out (∮ n ds
 
 On Γ, at midpoints of segments of length DS (default dx/2), u, v and P and their gradients are
 the weighted linear least-squares fit (Wendland C2 weight, radius R, default 2.5 dx) of the
-fluid particles around the point. The time derivative is that of the sum of m u over the fluid
-particles inside the box (m = ρ dx², the lattice mass), central differences between frames; its
-mean over the window is (M(t_end) - M(t_start)) / (t_end - t_start).
+fluid particles around the point. The body force ∫ ρ g dV is the sum of m g(t) over the fluid
+particles inside the box (m = ρ dx², the lattice mass; g from the case's [body_force]). The
+time derivative is that of the box's momentum M = Σ m u: its mean over the window is
+(M(t_end) - M(t_start)) / (t_end - t_start), set against the arithmetic mean of the frames' Γ
+integrals (frames at equal spacing). A single frame's integral is not the force where the box's
+momentum changes: in the Turek–Hron channel the drag of one frame swings by ±80 N/m with the
+channel's own acceleration, so only the window's lift is usable from frames 0.1 s apart.
 
 RUN is an output folder of `sphfsi run` (particles.pvd, vtk/*.vtu, case.toml, forces.csv); ρ,
 μ and dx are read from its case.toml (the first [[fluid]] block's material) unless given. For
@@ -31,7 +35,7 @@ forces.csv row nearest in time (surface integral + viscous, pair sum + viscous) 
 its bodies; then the window means.
 
 With --forces, the same balance from the run itself: a `[[force]]` block with `box_x, box_y`
-writes it to forces.csv after every row (`control_volume.rs`: B = NAME_f?_box, M = NAME_p?_box,
+writes it to forces.csv after every row (`control_volume.rs`: B = NAME_b?_box, M = NAME_p?_box,
 on Γ's midpoints every dx/2 with the kernel's own weights). For each body, the time means
 (trapezoidal, over the rows' times) of the three estimators over the window: surface integral +
 viscous, pair sum + viscous, and mean(B) - (M(t1) - M(t0))/(t1 - t0). Standard library only.
@@ -96,6 +100,21 @@ def frames(run):
     return out
 
 
+def signal(v, path, key):
+    """g(t) of a [body_force] component: a number or {a, b, period, ramp} (physics/body_force.rs)."""
+    if isinstance(v, (int, float)):
+        return lambda t: float(v)
+    if not isinstance(v, dict):
+        fail(f"{path}: [body_force] {key}: expected a number or a table {{a, b, period, ramp}}")
+    a, b = float(v.get("a", 0.0)), float(v.get("b", 0.0))
+    period, ramp = float(v.get("period", 1.0)), float(v.get("ramp", 0.0))
+
+    def at(t):
+        g = a + (b * math.sin(2 * math.pi * t / period) if b else 0.0)
+        return g * (0.5 * (1 - math.cos(math.pi * t / ramp)) if 0 < t < ramp else 1.0)
+    return at
+
+
 def case_constants(run):
     path = os.path.join(run, "case.toml")
     try:
@@ -106,10 +125,13 @@ def case_constants(run):
     try:
         dx = float(case["particles"]["dx"])
         mat = case["materials"][case["fluid"][0]["material"]]
-        return dx, float(mat["density"]), float(mat["viscosity"])
+        rho, mu = float(mat["density"]), float(mat["viscosity"])
     except (KeyError, IndexError, TypeError):
         fail(f"{path}: expected [particles] dx, a [[fluid]] block with a material, and that "
              "material's density and viscosity under [materials]")
+    bf = case.get("body_force", {})
+    g = (signal(bf.get("x", 0.0), path, "x"), signal(bf.get("y", 0.0), path, "y"))
+    return dx, rho, mu, g
 
 
 class Grid:
@@ -154,11 +176,12 @@ def fit(grid, pts, fields, x0, y0):
 
 
 def solve3(a, b):
+    scale = max(abs(a[i][i]) for i in range(3)) or 1.0
     m = [row[:] + [b[i]] for i, row in enumerate(a)]
     for c in range(3):
         p = max(range(c, 3), key=lambda r: abs(m[r][c]))
         m[c], m[p] = m[p], m[c]
-        if abs(m[c][c]) < 1e-300:
+        if abs(m[c][c]) <= 1e-9 * scale:
             fail("a singular fit: the particles around a contour point are collinear")
         for r in range(3):
             if r != c:
@@ -198,27 +221,28 @@ def box_force(grid, pts, u, v, p, box, ds, rho, mu):
 
 
 def box_momentum(pts, u, v, box, mass):
+    """(Σ m u, Σ m v, the mass) over the fluid particles inside the box."""
     x0, x1, y0, y1 = box
-    mx = my = 0.0
+    mx = my = mt = 0.0
     for i, (x, y) in enumerate(pts):
         if x0 <= x <= x1 and y0 <= y <= y1:
             mx += mass * u[i]
             my += mass * v[i]
-    return mx, my
+            mt += mass
+    return mx, my, mt
 
 
 def body_forces(run):
+    """forces.csv's estimators summed over its bodies, per row; None without one."""
     path = os.path.join(run, "forces.csv")
     try:
         with open(path, newline="") as f:
             rows = list(csv.DictReader(f))
-    except OSError as e:
-        fail(f"{path}: {e.strerror}")
-    if not rows:
-        fail(f"{path}: no rows")
-    bodies = sorted({k[:-len("_fx_surface_pressure")] for k in rows[0] if k.endswith("_fx_surface_pressure")})
+    except OSError:
+        return None
+    bodies = sorted({k[:-len("_fx_surface_pressure")] for k in rows[0] if k.endswith("_fx_surface_pressure")}) if rows else []
     if not bodies:
-        fail(f"{path}: expected columns NAME_fx_surface_pressure, NAME_fx_pressure, NAME_fx_viscous")
+        return None
     out = []
     for r in rows:
         def total(kind, axis):
@@ -229,12 +253,14 @@ def body_forces(run):
 
 
 def nearest(rows, t):
+    if rows is None:
+        return (t, math.nan, math.nan, math.nan, math.nan)
     return min(rows, key=lambda r: abs(r[0] - t))
 
 
 def time_mean(ts, vs):
-    if len(ts) < 2:
-        fail("fewer than two rows in the window")
+    if len(ts) < 2 or ts[-1] <= ts[0]:
+        fail("fewer than two rows at distinct times in the window")
     area = sum(0.5 * (vs[i] + vs[i + 1]) * (ts[i + 1] - ts[i]) for i in range(len(ts) - 1))
     return area / (ts[-1] - ts[0])
 
@@ -258,9 +284,9 @@ def forces_means(path, t0, t1):
             surf = time_mean(ts, [a + v for a, v in zip(col(f"{b}_f{ax}_surface_pressure"), vis)])
             pair = time_mean(ts, [a + v for a, v in zip(col(f"{b}_f{ax}_pressure"), vis)])
             box = "nan"
-            if f"{b}_f{ax}_box" in rows[0]:
+            if f"{b}_b{ax}_box" in rows[0]:
                 m = col(f"{b}_p{ax}_box")
-                box = f"{time_mean(ts, col(f'{b}_f{ax}_box')) - (m[-1] - m[0]) / (ts[-1] - ts[0]):.6g}"
+                box = f"{time_mean(ts, col(f'{b}_b{ax}_box')) - (m[-1] - m[0]) / (ts[-1] - ts[0]):.6g}"
             print(f"{b},{ax},{surf:.6g},{pair:.6g},{box}")
 
 
@@ -291,7 +317,7 @@ def main():
         if not (x0 < x1 and y0 < y1):
             fail(f"--box {b}: expected X0 < X1 and Y0 < Y1")
         boxes.append((x0, x1, y0, y1))
-    dx, rho, mu = case_constants(a.run)
+    dx, rho, mu, g = case_constants(a.run)
     rho = a.rho if a.rho is not None else rho
     mu = a.mu if a.mu is not None else mu
     ds = a.spacing or dx / 2
@@ -299,8 +325,8 @@ def main():
     forces = body_forces(a.run)
 
     sel = [(t, f) for t, f in frames(a.run) if a.t_start - 1e-9 <= t <= a.t_end + 1e-9]
-    if len(sel) < 2:
-        fail(f"fewer than two frames in [{a.t_start}, {a.t_end}] s")
+    if len(sel) < 2 or sel[-1][0] <= sel[0][0]:
+        fail(f"fewer than two frames at distinct times in [{a.t_start}, {a.t_end}] s")
     print(f"# rho {rho} kg/m³, mu {mu} Pa·s, dx {dx} m, segments {ds} m, fit radius {r} m")
     print("t,box,fx,fy,fx_pressure,fy_pressure,fx_viscous,fy_viscous,fx_flux,fy_flux,"
           "body_fx_surface,body_fy_surface,body_fx_pairs,body_fy_pairs")
@@ -322,9 +348,12 @@ def main():
             parts = box_force(grid, pts, u, v, p, box, ds, rho, mu)
             fx = sum(q[0] for q in parts.values())
             fy = sum(q[1] for q in parts.values())
+            mx, my, mt = box_momentum(pts, u, v, box, rho * dx * dx)
+            momentum[(bi, t)] = (mx, my)
+            fx += mt * g[0](t)
+            fy += mt * g[1](t)
             sums[bi][0] += fx
             sums[bi][1] += fy
-            momentum[(bi, t)] = box_momentum(pts, u, v, box, rho * dx * dx)
             print(f"{t:.6g},{bi},{fx:.6g},{fy:.6g},{parts['pressure'][0]:.6g},{parts['pressure'][1]:.6g},"
                   f"{parts['viscous'][0]:.6g},{parts['viscous'][1]:.6g},{parts['flux'][0]:.6g},"
                   f"{parts['flux'][1]:.6g},{row[1]:.6g},{row[2]:.6g},{row[3]:.6g},{row[4]:.6g}", flush=True)
@@ -336,7 +365,7 @@ def main():
     for bi, box in enumerate(boxes):
         m0, m1 = momentum[(bi, t0)], momentum[(bi, t1)]
         dmx, dmy = (m1[0] - m0[0]) / (t1 - t0), (m1[1] - m0[1]) / (t1 - t0)
-        print(f"#   box {bi} {box}: Γ integral ({sums[bi][0] / n:.5g}, {sums[bi][1] / n:.5g}) N/m, "
+        print(f"#   box {bi} {box}: B ({sums[bi][0] / n:.5g}, {sums[bi][1] / n:.5g}) N/m, "
               f"minus the mean dM/dt ({dmx:.3g}, {dmy:.3g}): ({sums[bi][0] / n - dmx:.5g}, "
               f"{sums[bi][1] / n - dmy:.5g}) N/m")
 

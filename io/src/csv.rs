@@ -18,7 +18,7 @@ pub enum CsvError {
     #[error("{path}: row has {got} values, header has {want}")]
     Width { path: String, got: usize, want: usize },
     #[error(
-        "{path}: its columns are `{found}`, this run writes `{expected}` (did the case's [[force]], [[section]] or probes change since the checkpoint?); move the file away and resume again to start a new one from the checkpoint's time"
+        "{path}: its columns are `{found}`, this run writes `{expected}` (did the case or the program's version change since the checkpoint?); move the file away and resume again to start a new one from the checkpoint's time"
     )]
     Header { path: String, found: String, expected: String },
 }

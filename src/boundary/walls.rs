@@ -39,8 +39,9 @@ pub fn ghost_beta(p: &Particles, b: usize, sx: f64, sy: f64, beta_max: f64) -> f
 /// Δx_b/2: inside the wall) and behind the line (d < 0), a is moved back onto the line,
 /// δx = −d n_b, and its velocity relative to the wall loses the part into
 /// the wall, δu = −min(w, 0) n_b with w = n_b·(u_a − u_b): an inelastic
-/// contact. Returns [δx, δy, δu, δv], zero for a particle in front of its
-/// nearest wall particle's line or with no wall neighbour. A resolved flow
+/// contact. Returns [δx, δy, δu, δv], zero for a particle outside its
+/// nearest wall particle's cell, in front of its line, or with no wall
+/// neighbour. A resolved flow
 /// never comes there; the jet's front on the elastic gate's floor did
 /// (1.3–1.5 mm deep, then expelled at 21 m/s; README, *Status*).
 pub fn keep_out(p: &Particles, domain: &Domain, neighbours: &[u32], a: usize) -> [f64; 4] {

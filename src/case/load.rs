@@ -149,9 +149,14 @@ impl Validator<'_> {
         Ok(())
     }
 
-    /// A `[[force]]` box: both extents or neither, ordered and finite, off
-    /// every periodic axis, and holding each of the body's blocks with a
-    /// kernel support (`reach`) of fluid between block and box.
+    /// A `[[force]]` box: both extents or neither, ordered and finite, on no
+    /// periodic axis, holding each of the body's blocks with a kernel
+    /// support (`reach`) between block and box, and with that support
+    /// around it inside the fluid blocks' extent and clear of every other
+    /// block and of the open boundaries' buffers: the balance reads only the
+    /// fluid on its boundary (`control_volume.rs`, which also gives NaN
+    /// where the fluid there is short of a full support, as at a free
+    /// surface).
     fn force_box(&self, case: &CaseFile, loc: Loc, f: &ForceSpec, reach: f64) -> Result<(), CaseError> {
         let (bx, by) = match (f.box_x, f.box_y) {
             (None, None) => return Ok(()),
@@ -166,18 +171,70 @@ impl Validator<'_> {
         }
         for (key, periodic) in [("box_x", case.domain.periodic_x), ("box_y", case.domain.periodic_y)] {
             if periodic.is_some() {
-                return Err(self.err(loc, key, "is given on a periodic axis; a box needs a case open along both axes"));
+                return Err(self.err(
+                    loc,
+                    key,
+                    "is given, but the case is periodic along this axis; a box needs one periodic along neither",
+                ));
             }
         }
-        let extents =
+        let slack = 1e-9 * reach;
+        let grown = [[bx[0] - reach, bx[1] + reach], [by[0] - reach, by[1] + reach]];
+        let overlaps = |x: [f64; 2], y: [f64; 2]| {
+            x[0] < grown[0][1] - slack
+                && x[1] > grown[0][0] + slack
+                && y[0] < grown[1][1] - slack
+                && y[1] > grown[1][0] + slack
+        };
+        let blocks =
             case.wall.iter().map(|w| (&w.name, w.x, w.y)).chain(case.solid.iter().map(|s| (&s.name, s.x, s.y)));
-        for (name, x, y) in extents.filter(|(n, _, _)| f.blocks.contains(n)) {
-            if !(x[0] - reach >= bx[0] && x[1] + reach <= bx[1] && y[0] - reach >= by[0] && y[1] + reach <= by[1]) {
+        for (name, x, y) in blocks {
+            if f.blocks.contains(name) {
+                for (key, r, b) in [("box_x", x, bx), ("box_y", y, by)] {
+                    if r[0] - reach < b[0] - slack || r[1] + reach > b[1] + slack {
+                        return Err(self.err(
+                            loc,
+                            key,
+                            format!("is {b:?}; it must hold block `{name}` ({r:?} m along this axis) with a kernel support ({reach} m) of fluid on each side"),
+                        ));
+                    }
+                }
+            } else if overlaps(x, y) {
                 return Err(self.err(
                     loc,
                     "box_x",
+                    format!("with box_y, the box {bx:?} × {by:?} m grown by a kernel support ({reach} m) reaches block `{name}` ({x:?} × {y:?} m); the box must hold fluid only around the body"),
+                ));
+            }
+        }
+        let buffers =
+            case.inlet.iter().map(|b| ("[inlet]", b.x, b.y)).chain(case.outlet.iter().map(|b| ("[outlet]", b.x, b.y)));
+        for (name, x, y) in buffers {
+            if overlaps(x, y) {
+                return Err(self.err(
+                    loc,
+                    "box_x",
+                    format!("with box_y, the box grown by a kernel support ({reach} m) reaches the {name} buffer ({x:?} × {y:?} m)"),
+                ));
+            }
+        }
+        let (mut lo, mut hi) = ([f64::INFINITY; 2], [f64::NEG_INFINITY; 2]);
+        for b in &case.fluid {
+            for (d, r) in [b.x, b.y].into_iter().enumerate() {
+                lo[d] = lo[d].min(r[0]);
+                hi[d] = hi[d].max(r[1]);
+            }
+        }
+        for (d, key) in ["box_x", "box_y"].into_iter().enumerate() {
+            if grown[d][0] < lo[d] - slack || grown[d][1] > hi[d] + slack {
+                return Err(self.err(
+                    loc,
+                    key,
                     format!(
-                        "with box_y, the box {bx:?} × {by:?} m does not hold block `{name}` ({x:?} × {y:?} m) with a kernel support ({reach} m) of fluid around it"
+                        "is {:?}; grown by a kernel support ({reach} m) it leaves the fluid blocks' extent [{}, {}] m",
+                        [bx, by][d],
+                        lo[d],
+                        hi[d]
                     ),
                 ));
             }

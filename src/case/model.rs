@@ -371,7 +371,8 @@ pub struct WallSettings {
     #[serde(default)]
     pub pressure: WallPressureSpec,
     /// A fluid particle that has crossed the surface line of its nearest
-    /// wall particle is put back on it and loses its velocity into the wall
+    /// wall particle, inside that particle's lattice cell (inside the wall),
+    /// is put back on the line and loses its velocity into the wall
     /// (`boundary::walls::keep_out`). Unset: on where the fluid has a free
     /// surface (`[pressure] free_surface`), off elsewhere; `case::parse`
     /// resolves it ([`Self::keeps_out`]).

@@ -63,7 +63,7 @@ pub struct StepSettings {
     /// force (`boundary::walls`, `[walls] pressure = "extrapolated"`) instead
     /// of being rows of the fluid's own equation.
     pub extrapolated_walls: bool,
-    /// Fluid particles behind a wall's surface line are put back on it (`walls::keep_out`).
+    /// Fluid particles inside a wall, behind its surface line, are put back on it (`walls::keep_out`).
     pub no_penetration: bool,
     /// The pressure of fluid and walls clipped at zero after each solve or
     /// equation of state (`[pressure] clamp_negative`).
