@@ -1,19 +1,12 @@
 //! Bad case files give errors that name the file, the line and the key, and
 //! say what is expected; never a panic.
 
+mod common;
+
+use common::error_of;
 use sphfsi::Simulation;
 
 const GOOD: &str = include_str!("../cases/poiseuille.toml");
-
-fn error_of(src: &str) -> String {
-    match sphfsi::case::parse(src, "bad.toml") {
-        Err(e) => e.to_string(),
-        Ok(c) => match Simulation::new(c, "bad.toml", src) {
-            Err(e) => e.to_string(),
-            Ok(_) => panic!("case was accepted:\n{src}"),
-        },
-    }
-}
 
 fn line_of(src: &str, needle: &str) -> usize {
     src.lines().position(|l| l.contains(needle)).expect("needle in case") + 1

@@ -3,6 +3,9 @@
 //! columns): exact fields give the balance they must, a submerged block
 //! at rest carries its buoyancy, and bad boxes are refused.
 
+mod common;
+
+use common::error_of;
 use sphfsi::Simulation;
 use sphfsi::control_volume::{ControlVolume, balance};
 
@@ -208,16 +211,6 @@ fn forces_csv_has_the_box_columns() {
     assert_eq!(last[0], s.t);
     assert_eq!(&last[last.len() - 4..], &[b.boundary[0], b.boundary[1], b.momentum[0], b.momentum[1]]);
     let _ = std::fs::remove_dir_all(&dir);
-}
-
-fn error_of(src: &str) -> String {
-    match sphfsi::case::parse(src, "bad.toml") {
-        Err(e) => e.to_string(),
-        Ok(c) => match Simulation::new(c, "bad.toml", src) {
-            Err(e) => e.to_string(),
-            Ok(_) => panic!("case was accepted:\n{src}"),
-        },
-    }
 }
 
 /// Boxes that cannot be balanced are refused with the key and the reason.

@@ -87,6 +87,18 @@ t_end = 1.0
     )
 }
 
+/// The error a bad case gives, from parsing or from building it ("bad.toml");
+/// panics when the case is accepted.
+pub fn error_of(src: &str) -> String {
+    match sphfsi::case::parse(src, "bad.toml") {
+        Err(e) => e.to_string(),
+        Ok(c) => match Simulation::new(c, "bad.toml", src) {
+            Err(e) => e.to_string(),
+            Ok(_) => panic!("case was accepted:\n{src}"),
+        },
+    }
+}
+
 pub fn build(src: &str) -> Simulation {
     let case = sphfsi::case::parse(src, "<test case>").expect("valid case");
     Simulation::new(case, "<test case>", src).expect("builds")
