@@ -852,3 +852,47 @@ fn cholesky_pcg_resumes_exactly_after_singular_steps() {
     let state = straight.state();
     resumes_exactly(&mut straight, &state, &drifted(&t, 2e-3), &p);
 }
+
+/// The kept hierarchy serves systems whose unknowns are not the build's,
+/// through the ids (`kept_amg.rs`): re-ordered rows, and 1 % of the ids
+/// replaced (particles recycled by an open boundary: a block of rows, or
+/// rows scattered through the lattice), take no new build and agree with
+/// the direct solve; with 5 % replaced (fewer than `SHARED` shared) the
+/// hierarchy is rebuilt. Every solve stays within the kept hierarchy's own
+/// bound on iterations (the fresh build's 19 + 4): re-ordered and scattered
+/// 19, the block 21 (31 and 35 with the new unknowns on their diagonal
+/// alone, before they were spread over their neighbours).
+#[test]
+fn amg_pcg_follows_its_unknowns_through_new_ids() {
+    let a = lattice(30, 30, false, 0.4, 5);
+    let n = a.rhs.len();
+    let set = CgSettings { warm_start: false, ..settings(CgMethod::AmgPcg, 1e-10) };
+    let mut cg = ConjugateGradient::new(set);
+    let mut p = vec![0.0; n];
+    let st0 = cg.solve(&a.problem(), &mut p).unwrap();
+    let perm: Vec<usize> = (0..n).map(|i| (i * 7 + 3) % n).collect();
+    let bound = st0.iterations + (st0.iterations / 4).max(2);
+    let renamed = |new: &dyn Fn(usize) -> bool| {
+        let mut s = drifted(&a, 2e-3);
+        s.ids = Some((0..n as u32).map(|i| if new(i as usize) { i + 1_000_000 } else { i }).collect());
+        s
+    };
+    let cases: [(&str, Synthetic, u64, u32); 4] = [
+        ("re-ordered", permuted(&drifted(&a, 2e-3), &perm), 1, bound),
+        ("1 % new ids in a block", renamed(&|i| (n / 2..n / 2 + n / 100).contains(&i)), 1, bound),
+        ("1 % new ids scattered", renamed(&|i| i % 100 == 0), 1, bound),
+        ("5 % new ids", renamed(&|i| i % 100 < 5), 2, bound),
+    ];
+    for (label, s, builds, most) in cases {
+        let mut cg = ConjugateGradient::new(set);
+        let mut p = vec![0.0; n];
+        cg.solve(&a.problem(), &mut p).unwrap();
+        let mut p = vec![0.0; n];
+        let st = cg.solve(&s.problem(), &mut p).unwrap();
+        eprintln!("{label}: {st:?} (first solve {st0:?})");
+        assert_eq!(cg.last_report().amg_builds, builds, "{label}");
+        assert!(st.converged && st.iterations <= most, "{label}: {st:?}");
+        let (exact, _) = solve_with(&s, settings(CgMethod::Cholesky, 1e-10));
+        assert!(rel_diff(&p, &exact) <= 1e-8, "{label}: {:e}", rel_diff(&p, &exact));
+    }
+}
