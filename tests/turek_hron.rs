@@ -71,7 +71,7 @@ fn the_cylinder_and_flag_are_cut_from_the_channel() {
 /// turek_hron -- --ignored`): the steady drag and lift on cylinder + flag,
 /// the time means over every step from 3 s to the end (5 s), within 5 % of
 /// Turek & Hron's 136.7 and 10.53 N/m (issue 8), by the pair sum and by the
-/// box balance (`cfd2_within_5_percent`). Expected to fail on the drag at
+/// box balance (`cfd2_within_5_percent`). Expected to fail on drag and lift at
 /// this resolution: `sphfsi run` of this case (session 31, forces.csv, 3–5
 /// s) gave the pair sum's drag 153.1 N/m (+12.0 %), lift 9.68 (−8.1 %);
 /// resumed with the box to 6 s (session 35, 5–6 s): box 146.0 (+6.8 %),
