@@ -38,6 +38,7 @@ pub struct RunSummary {
     pub fluid_particles: usize,
     pub wall_seconds: f64,
     pub particle_steps_per_second: f64,
+    /// Pressure iterations per step, over this run's steps (not a resumed run's history).
     pub mean_pressure_iterations: f64,
     pub t: f64,
     /// The checkpoint written at the end (or on a signal).
@@ -328,6 +329,7 @@ fn drive(
     );
     let started = Instant::now();
     let step0 = sim.step;
+    let iterations0 = sim.pressure_iterations;
     let mut last_ck_time = Instant::now();
     let mut last_checkpoint = None;
     let mut interrupted = false;
@@ -434,7 +436,8 @@ fn drive(
         fluid_particles: sim.particles.count(crate::particles::Kind::Fluid),
         wall_seconds: wall,
         particle_steps_per_second: n as f64 * steps_this_run as f64 / wall.max(1e-12),
-        mean_pressure_iterations: sim.pressure_iterations as f64 / sim.step.max(1) as f64,
+        // Of this run's steps, as the rate is (a resumed run's history is in diagnostics.csv).
+        mean_pressure_iterations: (sim.pressure_iterations - iterations0) as f64 / steps_this_run.max(1) as f64,
         t: sim.t,
         checkpoint: Some(path),
         interrupted,

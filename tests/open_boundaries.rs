@@ -164,9 +164,17 @@ fn channel_csv_volumes_survive_a_restart() {
         quiet: true,
         ..Default::default()
     };
-    run(&case, &opts("straight", 0.1)).unwrap();
-    run(&case, &opts("resumed", 0.04)).unwrap();
-    resume(&dir.join("resumed"), &RunOptions { t_end: Some(0.1), quiet: true, ..Default::default() }).unwrap();
+    let straight = run(&case, &opts("straight", 0.1)).unwrap();
+    let head = run(&case, &opts("resumed", 0.04)).unwrap();
+    let tail =
+        resume(&dir.join("resumed"), &RunOptions { t_end: Some(0.1), quiet: true, ..Default::default() }).unwrap();
+    // Each summary's pressure iterations per step are of its own steps: the
+    // two parts add up to the straight run's total.
+    assert_eq!(head.steps_this_run + tail.steps_this_run, straight.steps_this_run);
+    let total = |s: &sphfsi::run::RunSummary| s.mean_pressure_iterations * s.steps_this_run as f64;
+    let (parts, whole) = (total(&head) + total(&tail), total(&straight));
+    assert!((parts - whole).abs() < 1e-6 * whole, "iterations: {} + {} against {whole}", total(&head), total(&tail));
+    assert!(head.mean_pressure_iterations != straight.mean_pressure_iterations, "the test needs varying iterations");
     let a = std::fs::read_to_string(dir.join("straight/channel.csv")).unwrap();
     let b = std::fs::read_to_string(dir.join("resumed/channel.csv")).unwrap();
     assert_eq!(a, b, "channel.csv differs after a restart");
