@@ -83,6 +83,8 @@ pub struct BenchOptions<'a> {
     /// `[particles] neighbour_skin`s to run each case with (each case's own when empty).
     pub skins: &'a [f64],
     pub steps: u64,
+    /// Untimed steps before the timed ones, in every run (at least 1).
+    pub warmup: u64,
     /// Runs per row: the row reports the fastest, and the median rate beside it
     /// (a shared VM varies by ±15 % between repeats).
     pub repeat: usize,
@@ -107,7 +109,7 @@ pub fn bench(opts: &BenchOptions, phases: &PhaseTable) -> anyhow::Result<()> {
     );
     writeln!(
         csv,
-        "case,particles,solver,threads,steps,particle_steps_per_second,iterations_per_step,peak_rss_bytes_per_particle,phase_us_per_step,repeats,median_particle_steps_per_second"
+        "case,particles,solver,threads,steps,particle_steps_per_second,iterations_per_step,peak_rss_bytes_per_particle,phase_us_per_step,repeats,median_particle_steps_per_second,warmup_steps"
     )?;
     crate::outln!(
         "{:>24} {:>9} {:>7} {:>7} {:>14} {:>10}   time per phase (µs/step)",
@@ -151,7 +153,8 @@ pub fn bench(opts: &BenchOptions, phases: &PhaseTable) -> anyhow::Result<()> {
                 let mut measured = Vec::with_capacity(opts.repeat.max(1));
                 let (mut name, mut np) = (String::new(), 0);
                 for _ in 0..opts.repeat.max(1) {
-                    let (n, p, m) = run_once(src, file, (solver, method, skin), &pool, opts.steps, phases)?;
+                    let (n, p, m) =
+                        run_once(src, file, (solver, method, skin), &pool, (opts.warmup, opts.steps), phases)?;
                     (name, np) = (n, p);
                     measured.push(m);
                 }
@@ -167,8 +170,8 @@ pub fn bench(opts: &BenchOptions, phases: &PhaseTable) -> anyhow::Result<()> {
                 let phase_field = per.replace(", ", ";").replace(' ', "=");
                 writeln!(
                     csv,
-                    "{label},{np},{name},{threads},{},{rate:e},{iters},{mem},{phase_field},{reps},{median:e}",
-                    opts.steps
+                    "{label},{np},{name},{threads},{},{rate:e},{iters},{mem},{phase_field},{reps},{median:e},{}",
+                    opts.steps, opts.warmup
                 )?;
                 csv.flush()?;
             }
@@ -177,14 +180,14 @@ pub fn bench(opts: &BenchOptions, phases: &PhaseTable) -> anyhow::Result<()> {
     Ok(())
 }
 
-/// One timed run of `src` with `solver` on `pool`: a warm-up step, then
-/// `steps` steps. Returns the solver's name, the particle count and what was measured.
+/// One timed run of `src` with `solver` on `pool`: `warmup` untimed steps, then
+/// `steps` timed ones. Returns the solver's name, the particle count and what was measured.
 fn run_once(
     src: &str,
     file: &str,
     (solver, method, skin): (SolverKind, Option<CgMethodSpec>, Option<f64>),
     pool: &rayon::ThreadPool,
-    steps: u64,
+    (warmup, steps): (u64, u64),
     phases: &PhaseTable,
 ) -> anyhow::Result<(String, usize, Measured)> {
     reset_peak_rss();
@@ -206,10 +209,13 @@ fn run_once(
     sim.set_solver(solver).map_err(anyhow::Error::msg)?;
     let name = if name.is_empty() { sim.stepper.solver.name().to_string() } else { name };
     let np = sim.particles.len();
-    // One warm-up step (allocations, first neighbour search), then the timed steps.
+    // The warm-up steps (the first one's allocations and search; a developed
+    // flow with more), then the timed steps.
     pool.install(|| -> anyhow::Result<()> {
-        let dt = sim.next_dt();
-        sim.step_once(dt)?;
+        for _ in 0..warmup.max(1) {
+            let dt = sim.next_dt();
+            sim.step_once(dt).context("benchmark warm-up step")?;
+        }
         Ok(())
     })?;
     phases.reset();

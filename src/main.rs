@@ -89,9 +89,16 @@ enum Command {
         /// speed and the memory depend on it.
         #[arg(long, value_delimiter = ',', value_parser = parse_skin)]
         neighbour_skin: Vec<f64>,
-        /// Timed steps per run (after one warm-up step).
+        /// Timed steps per run (after the warm-up steps).
         #[arg(long, default_value_t = 20)]
         steps: u64,
+        /// Untimed steps before the timed ones, in every run: 1 takes the
+        /// first step's allocations and search out of the timing; more start
+        /// the timing in a developed flow (an iterative solver's warm start
+        /// then holds; from Taylor–Green's initial state Jacobi needs
+        /// hundreds of sweeps per step for its first steps).
+        #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u64).range(1..))]
+        warmup: u64,
         /// Runs per row; the row reports the fastest and the median rate (a
         /// shared machine varies between repeats).
         #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u64).range(1..))]
@@ -128,7 +135,7 @@ fn main() -> ExitCode {
             finish(on_pool(|| resume(&out, &opts)), quiet, &table)
         }
         Command::Inspect { checkpoint } => inspect(&checkpoint),
-        Command::Bench { sizes, cases, pressure, cg_method, threads, neighbour_skin, steps, repeat, csv } => {
+        Command::Bench { sizes, cases, pressure, cg_method, threads, neighbour_skin, steps, warmup, repeat, csv } => {
             let sizes = sizes.unwrap_or_else(|| if cases.is_empty() { vec![50, 100, 200] } else { Vec::new() });
             let opts = sphfsi::bench::BenchOptions {
                 sizes: &sizes,
@@ -138,6 +145,7 @@ fn main() -> ExitCode {
                 threads: &threads,
                 skins: &neighbour_skin,
                 steps,
+                warmup,
                 repeat: repeat as usize,
                 csv: &csv,
             };

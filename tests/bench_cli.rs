@@ -45,13 +45,33 @@ fn bench_runs_each_cg_method_and_writes_its_row() {
     assert!(out.status.success(), "bench --repeat failed: {}", String::from_utf8_lossy(&out.stderr));
     let text = std::fs::read_to_string(&csv).unwrap();
     let header: Vec<&str> = text.lines().next().unwrap().split(',').collect();
-    assert_eq!(header[9..], ["repeats", "median_particle_steps_per_second"], "{text}");
+    assert_eq!(header[9..], ["repeats", "median_particle_steps_per_second", "warmup_steps"], "{text}");
     let row: Vec<&str> = text.lines().nth(1).unwrap().split(',').collect();
     let (best, median): (f64, f64) = (row[5].parse().unwrap(), row[10].parse().unwrap());
     assert_eq!(row[9], "3", "{text}");
     assert!(median > 0.0 && median <= best, "{text}");
     let zero = Command::new(BIN).args(["bench", "--sizes", "8", "--repeat", "0"]).output().unwrap();
     assert!(!zero.status.success(), "--repeat 0 was accepted");
+
+    // --warmup: the timing starts in a developed flow, where Jacobi's warm
+    // start holds and it needs far fewer sweeps than in the first steps.
+    let jacobi_iters = |warmup: &str| {
+        let out = Command::new(BIN)
+            .args(["bench", "--sizes", "24", "--pressure", "jacobi", "--threads", "1", "--steps", "2"])
+            .args(["--warmup", warmup, "--csv"])
+            .arg(&csv)
+            .output()
+            .unwrap();
+        assert!(out.status.success(), "bench --warmup failed: {}", String::from_utf8_lossy(&out.stderr));
+        let text = std::fs::read_to_string(&csv).unwrap();
+        let row: Vec<String> = text.lines().nth(1).unwrap().split(',').map(str::to_string).collect();
+        assert_eq!(row[11], warmup, "{text}");
+        row[6].parse::<f64>().unwrap()
+    };
+    let (cold, warm) = (jacobi_iters("1"), jacobi_iters("300"));
+    assert!(warm > 0.0 && 2.0 * warm < cold, "sweeps per step: {cold} after 1 warm-up step, {warm} after 300");
+    let none = Command::new(BIN).args(["bench", "--sizes", "8", "--warmup", "0"]).output().unwrap();
+    assert!(!none.status.success(), "--warmup 0 was accepted");
 
     // --neighbour-skin: one row per skin, named for it; a skin out of range is refused.
     let out = Command::new(BIN)
