@@ -74,6 +74,7 @@ impl PressureSolver for Jacobi {
 
     fn solve(&mut self, problem: &PressureProblem, p: &mut [f64]) -> Result<SolveStats, SolveError> {
         problem.check()?;
+        let _g = tracing::info_span!("ppe_jacobi").entered();
         let s = self.settings;
         let n = problem.op.n();
         if p.len() != n {
@@ -89,27 +90,34 @@ impl PressureSolver for Jacobi {
         self.res2.resize(n, 0.0);
         let mut stats = SolveStats::default();
         let mut iter = 0u32;
+        // The iterate alternates between `p` and `next` (no copy per sweep);
+        // `in_p`: the current one is in `p`.
+        let mut in_p = true;
         loop {
             let (next, res2) = (&mut self.next, &mut self.res2);
-            next.par_iter_mut().zip(res2.par_iter_mut()).enumerate().with_min_len(1024).for_each(|(a, (pn, r2))| {
-                let (v, r) = jacobi_row(problem, b, p, a, s.omega);
+            let (cur, new): (&[f64], &mut [f64]) = if in_p { (&*p, &mut next[..]) } else { (&next[..], &mut *p) };
+            new.par_iter_mut().zip(res2.par_iter_mut()).enumerate().with_min_len(1024).for_each(|(a, (pn, r2))| {
+                let (v, r) = jacobi_row(problem, b, cur, a, s.omega);
                 *pn = v;
                 *r2 = r;
             });
             let r_norm = reduce::sum(res2).sqrt();
             let rel = if b_norm > 0.0 { r_norm / b_norm } else { r_norm };
             stats.relative_residual = rel;
-            if !rel.is_finite() {
-                let row = next.iter().position(|v| !v.is_finite()).unwrap_or(0);
-                return Err(SolveError::NonFinite { row, iterations: iter });
-            }
+            let bad = (!rel.is_finite()).then(|| new.iter().position(|v| !v.is_finite()).unwrap_or(0));
             let done = iter >= s.min_iterations && (rel <= s.tolerance || r_norm == 0.0);
-            if done || iter >= s.max_iterations {
-                // The residual is that of `p`, the iterate before this sweep: keep `p`.
+            if bad.is_some() || done || iter >= s.max_iterations {
+                // The residual is that of the iterate before this sweep: keep it, in `p`.
+                if !in_p {
+                    p.copy_from_slice(&self.next);
+                }
+                if let Some(row) = bad {
+                    return Err(SolveError::NonFinite { row, iterations: iter });
+                }
                 stats.converged = done;
                 break;
             }
-            p.copy_from_slice(next);
+            in_p = !in_p;
             iter += 1;
         }
         stats.iterations = iter;
@@ -163,5 +171,56 @@ mod tests {
             let exact = (a * (n - 1 - a)) as f64;
             assert!((pa - exact).abs() < 1e-6 * 100.0, "a={a} p={pa} exact={exact}");
         }
+    }
+
+    /// The iterate alternates between the caller's buffer and the solver's:
+    /// after any number of sweeps, odd or even, the caller holds the iterate
+    /// of a plain sweep-and-copy loop, bit for bit; a non-finite rhs is
+    /// reported with its row, the caller's buffer left finite.
+    #[test]
+    fn every_sweep_count_ends_in_the_callers_buffer() {
+        let n: usize = 9;
+        let mut offsets = vec![0u32];
+        let (mut idx, mut c) = (Vec::new(), Vec::new());
+        for a in 0..n {
+            for b in [a.wrapping_sub(1), a + 1, a + 3] {
+                if b < n {
+                    idx.push(b as u32);
+                    c.push(1.0 + 0.1 * (a + b) as f64);
+                }
+            }
+            offsets.push(idx.len() as u32);
+        }
+        let mut dir = vec![false; n];
+        dir[0] = true;
+        let rhs: Vec<f64> = (0..n).map(|a| (a as f64).sin()).collect();
+        let w = vec![1.0; n];
+        let prob = PressureProblem {
+            op: PoissonOperator { offsets: &offsets, indices: &idx, coeff: &c },
+            rhs: &rhs,
+            dirichlet: &dir,
+            weight: &w,
+            ids: None,
+        };
+        let omega = 0.7;
+        let mut b = Vec::new();
+        prob.consistent_rhs_into(&mut b);
+        let mut reference = vec![0.5; n];
+        for sweeps in 0..6u32 {
+            let settings = JacobiSettings { omega, tolerance: 0.0, max_iterations: sweeps, ..Default::default() };
+            let mut p = vec![0.5; n];
+            let st = Jacobi::new(settings).solve(&prob, &mut p).unwrap();
+            assert_eq!(st.iterations, sweeps);
+            let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+            assert_eq!(bits(&p), bits(&reference), "after {sweeps} sweeps");
+            reference = (0..n).map(|a| jacobi_row(&prob, &b, &reference, a, omega).0).collect();
+        }
+        let mut bad = rhs.clone();
+        bad[4] = f64::NAN;
+        let prob = PressureProblem { rhs: &bad, ..prob };
+        let mut p = vec![0.5; n];
+        let e = Jacobi::new(JacobiSettings { omega, ..Default::default() }).solve(&prob, &mut p).unwrap_err();
+        assert!(matches!(e, SolveError::NonFinite { row: 4, iterations: 0 }), "{e:?}");
+        assert!(p.iter().all(|v| v.is_finite()), "{p:?}");
     }
 }

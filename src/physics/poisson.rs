@@ -35,14 +35,8 @@ pub fn coefficients(
         // Every neighbour is fluid with a's m, ρ0 and h (`Pairs::mark_plain`):
         // the loop below with b's values read as a's (no cross factor, and
         // a multi-rate pair scale of 1 between two fluid particles).
-        let (m, e2) = (8.0 * mass[a], eta2(0.5 * (h_a + h_a)));
-        for ((o, &b), &f_ab) in out.iter_mut().zip(idx).zip(f) {
-            let b = b as usize;
-            let (dx, dy) = pairs.sep_from(xa, b);
-            let r2 = dx * dx + dy * dy;
-            let s = rt_a + rho_t[b];
-            *o = -m / (s * s) * f_ab * r2 / (r2 + e2);
-        }
+        let fill = if pairs.is_direct(a) { plain_row::<true> } else { plain_row::<false> };
+        fill(pairs, (8.0 * mass[a], eta2(0.5 * (h_a + h_a))), rho_t, (a, xa), (idx, f), out);
         return;
     }
     for ((o, &b), &f_ab) in out.iter_mut().zip(idx).zip(f) {
@@ -61,6 +55,29 @@ pub fn coefficients(
         if share != 1.0 {
             *o *= crate::multirate::pair_scale(share, sub_a, crate::multirate::substepped(p, b));
         }
+    }
+}
+
+/// The coefficients of a plain row (`Pairs::mark_plain`), `m` = 8 m_a and
+/// `e2` = η²: the general loop's expression with b's values read as a's;
+/// separations by `Pairs::sep_in::<DIRECT>` (the minimum image's tests
+/// skipped on a row marked `Pairs::is_direct`, the same values).
+#[inline(always)]
+fn plain_row<const DIRECT: bool>(
+    pairs: &crate::pairs::Pairs,
+    (m, e2): (f64, f64),
+    rho_t: &[f64],
+    (a, xa): (usize, (f64, f64)),
+    (idx, f): (&[u32], &[f64]),
+    out: &mut [f64],
+) {
+    let rt_a = rho_t[a];
+    for ((o, &b), &f_ab) in out.iter_mut().zip(idx).zip(f) {
+        let b = b as usize;
+        let (dx, dy) = pairs.sep_in::<DIRECT>(xa, b);
+        let r2 = dx * dx + dy * dy;
+        let s = rt_a + rho_t[b];
+        *o = -m / (s * s) * f_ab * r2 / (r2 + e2);
     }
 }
 

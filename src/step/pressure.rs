@@ -78,6 +78,7 @@ impl Stepper {
         let extrapolated = self.settings.extrapolated_walls;
         let dry = fluid_surface.is_some().then_some(&s.free[..]);
         // The coefficient array row by row, in parallel.
+        let coefficients = tracing::info_span!("ppe_coefficients").entered();
         crate::pairs::gather_entries(nl, &mut s.coeff, |a, row, out| {
             poisson::coefficients(&c, coupled, share, &c.p.mass, rho_t, a, row.clone(), out);
             if extrapolated && c.p.kind[a] == Kind::Wall as u32 {
@@ -88,6 +89,7 @@ impl Stepper {
                 free_surface::drop_dry_walls(c.p, dry, a, &nl.indices[row], out);
             }
         });
+        drop(coefficients);
         for i in 0..n {
             // Solids alone keep the pressure of their own stress, the
             // outlet buffer is held at P = 0, and so are the free faces of
