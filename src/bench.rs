@@ -120,14 +120,29 @@ pub fn bench(opts: &BenchOptions, phases: &PhaseTable) -> anyhow::Result<()> {
         "particle-st/s",
         "iter/step"
     );
-    let mut runs: Vec<(String, String, String)> = Vec::new(); // (label, file, source)
+    let mut runs: Vec<(String, String, Source)> = Vec::new(); // (label, file, source)
     for &n in opts.sizes {
-        runs.push((format!("taylor_green_{n}x{n}"), "<bench>".into(), taylor_green(n)));
+        runs.push((format!("taylor_green_{n}x{n}"), "<bench>".into(), Source::Case(taylor_green(n))));
     }
     for path in opts.cases {
-        let src = std::fs::read_to_string(path).with_context(|| format!("cannot read {}", path.display()))?;
-        let label = path.file_stem().map_or_else(|| path.display().to_string(), |s| s.to_string_lossy().into_owned());
-        runs.push((label, path.display().to_string(), src));
+        let mut label =
+            path.file_stem().map_or_else(|| path.display().to_string(), |s| s.to_string_lossy().into_owned());
+        let source = if path.extension().is_some_and(|e| e == "sphck") {
+            // A run's state: validated now, so that a bad file fails before any timing.
+            let snap = sphfsi_io::checkpoint::read(path).with_context(|| format!("cannot read {}", path.display()))?;
+            if !opts.skins.is_empty() {
+                anyhow::bail!(
+                    "{}: --neighbour-skin applies to case files; a checkpoint runs with its own case's skin",
+                    path.display()
+                );
+            }
+            // Named for the run and the step it holds.
+            label = format!("{}@step{}", snap.case_name, snap.step);
+            Source::Checkpoint(Box::new(snap))
+        } else {
+            Source::Case(std::fs::read_to_string(path).with_context(|| format!("cannot read {}", path.display()))?)
+        };
+        runs.push((label, path.display().to_string(), source));
     }
     // Neighbour skins: every one given, or the case's own.
     let skins: Vec<Option<f64>> =
@@ -180,10 +195,56 @@ pub fn bench(opts: &BenchOptions, phases: &PhaseTable) -> anyhow::Result<()> {
     Ok(())
 }
 
-/// One timed run of `src` with `solver` on `pool`: `warmup` untimed steps, then
+/// What a bench row runs: a case file's text, from its initial state, or a
+/// checkpoint, from the state it holds (a long run's developed flow).
+enum Source {
+    Case(String),
+    Checkpoint(Box<sphfsi_io::checkpoint::Snapshot>),
+}
+
+/// The simulation of a row: the case (with the cg method and skin given, if
+/// any) from its initial state, or the checkpoint's state, its pressure
+/// solver then replaced by `solver` (with the cg method given, or its case's).
+fn simulation(
+    source: &Source,
+    file: &str,
+    (solver, method, skin): (SolverKind, Option<CgMethodSpec>, Option<f64>),
+) -> anyhow::Result<Simulation> {
+    let mut sim = match source {
+        Source::Case(src) => {
+            let mut case = crate::case::parse(src, file)?;
+            if let Some(m) = method {
+                case.pressure.cg.method = m;
+            }
+            if let Some(s) = skin {
+                case.particles.neighbour_skin = s;
+            }
+            Simulation::new(case, file, src)?
+        }
+        Source::Checkpoint(snap) => {
+            let (mut sim, _) =
+                crate::checkpoint::restore(snap, None).with_context(|| format!("cannot restore {file}"))?;
+            if let Some(m) = method {
+                sim.case.pressure.cg.method = m;
+            }
+            if solver == SolverKind::Wcsph && sim.stepper.solver.equation_of_state().is_none() {
+                // A projection's state goes on weakly compressible from its
+                // pressure: ρ from P by the equation of state, as at t = 0.
+                sim.set_solver(solver).map_err(anyhow::Error::msg)?;
+                crate::sim::density_of_initial_pressure(sim.stepper.solver.as_ref(), &mut sim.particles);
+                return Ok(sim);
+            }
+            sim
+        }
+    };
+    sim.set_solver(solver).map_err(anyhow::Error::msg)?;
+    Ok(sim)
+}
+
+/// One timed run of `source` with `solver` on `pool`: `warmup` untimed steps, then
 /// `steps` timed ones. Returns the solver's name, the particle count and what was measured.
 fn run_once(
-    src: &str,
+    source: &Source,
     file: &str,
     (solver, method, skin): (SolverKind, Option<CgMethodSpec>, Option<f64>),
     pool: &rayon::ThreadPool,
@@ -191,22 +252,14 @@ fn run_once(
     phases: &PhaseTable,
 ) -> anyhow::Result<(String, usize, Measured)> {
     reset_peak_rss();
-    let mut case = crate::case::parse(src, file)?;
-    if let Some(m) = method {
-        case.pressure.cg.method = m;
-    }
-    if let Some(s) = skin {
-        case.particles.neighbour_skin = s;
-    }
+    let mut sim = simulation(source, file, (solver, method, skin))?;
     let name = match solver {
         SolverKind::Cg => {
-            let m = case.pressure.cg.method.to_possible_value().expect("no skipped variants");
+            let m = sim.case.pressure.cg.method.to_possible_value().expect("no skipped variants");
             format!("cg:{}", m.get_name())
         }
         _ => String::new(),
     };
-    let mut sim = Simulation::new(case, file, src)?;
-    sim.set_solver(solver).map_err(anyhow::Error::msg)?;
     let name = if name.is_empty() { sim.stepper.solver.name().to_string() } else { name };
     let np = sim.particles.len();
     // The warm-up steps (the first one's allocations and search; a developed

@@ -74,7 +74,9 @@ enum Command {
         /// Particles per side of the Taylor–Green case (n × n particles) [default: 50,100,200, none with --cases].
         #[arg(long, value_delimiter = ',')]
         sizes: Option<Vec<usize>>,
-        /// Case files to benchmark as well, from their initial state (e.g. cases/pulsatile_channel.toml).
+        /// Case files to benchmark as well, from their initial state (e.g.
+        /// cases/pulsatile_channel.toml), or checkpoints (`.sphck`), from the
+        /// state they hold (a long run's developed flow; rows named CASE@stepN).
         #[arg(long, value_delimiter = ',')]
         cases: Vec<PathBuf>,
         #[arg(long, value_enum, value_delimiter = ',', default_value = "jacobi,cg,wcsph")]

@@ -106,7 +106,9 @@ fn max_speed(p: &Particles) -> f64 {
 /// The weakly compressible step carries ρ: at t = 0 the fluid starts at the
 /// density of its initial pressure (`[[fluid]] pressure`; a hydrostatic
 /// column at rest, not one that first falls into its own compression).
-fn density_of_initial_pressure(solver: &dyn PressureSolver, p: &mut Particles) {
+/// `bench` does the same to a projection's checkpoint that it runs
+/// weakly compressible.
+pub fn density_of_initial_pressure(solver: &dyn PressureSolver, p: &mut Particles) {
     if let Some(e) = solver.equation_of_state() {
         for i in 0..p.len() {
             if p.is_fluid(i) {

@@ -127,3 +127,62 @@ fn amg_pcg_steps_follow_the_direct_solve() {
     eprintln!("amg-pcg: {it_amg} iterations in 10 steps; max |u − u_cholesky| = {worst:e} of peak {peak:e}");
     assert!(it_amg > 0 && worst <= 1e-8 * peak, "{worst:e} against {peak:e}");
 }
+
+/// `bench --cases RUN.sphck` times the state a checkpoint holds: its rows are
+/// named for the run and its step, and they step as the run would have gone
+/// on (the same Jacobi sweeps per step as the case benched after as many
+/// warm-up steps); a skin is refused for it, and so is a damaged file.
+#[test]
+fn bench_runs_a_checkpoints_state() {
+    let dir = std::env::temp_dir().join(format!("sphfsi_bench_ck_{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    let case = dir.join("tg.toml");
+    let src = sphfsi::bench::taylor_green(24).replace("max_speed = 1.0", "max_speed = 1.0\ndt = 1e-3")
+        + "[case]\nname = \"tg24\"\n[pressure]\nsolver = \"jacobi\"\n";
+    std::fs::write(&case, src).unwrap();
+    let run = Command::new(BIN)
+        .args(["run", "--quiet", "--t-end", "0.04", "--out"])
+        .arg(dir.join("run"))
+        .arg(&case)
+        .output()
+        .unwrap();
+    assert!(run.status.success(), "run failed: {}", String::from_utf8_lossy(&run.stderr));
+    let ck = dir.join("run/checkpoints/checkpoint_000000000040.sphck");
+    assert!(ck.exists(), "no checkpoint at step 40");
+    let csv = dir.join("bench.csv");
+    let bench = |input: &std::path::Path, extra: &[&str]| {
+        let out = Command::new(BIN)
+            .args(["bench", "--pressure", "jacobi", "--threads", "1", "--steps", "3", "--cases"])
+            .arg(input)
+            .args(extra)
+            .arg("--csv")
+            .arg(&csv)
+            .output()
+            .unwrap();
+        assert!(out.status.success(), "bench failed: {}", String::from_utf8_lossy(&out.stderr));
+        let text = std::fs::read_to_string(&csv).unwrap();
+        let row: Vec<String> = text.lines().nth(1).unwrap().split(',').map(str::to_string).collect();
+        (row[0].clone(), row[6].parse::<f64>().unwrap())
+    };
+    let (label, from_checkpoint) = bench(&ck, &[]);
+    assert_eq!(label, "tg24@step40");
+    // The checkpoint's warm-up step is step 41: the case needs 41 to get there.
+    let (_, from_case) = bench(&case, &["--warmup", "41"]);
+    assert_eq!(from_checkpoint, from_case, "sweeps per step from the checkpoint and from the case");
+    let (_, cold) = bench(&case, &[]);
+    eprintln!(
+        "Jacobi sweeps per step: {from_checkpoint} from the checkpoint at step 40, {from_case} from the case after 41 warm-up steps, {cold} from the initial state"
+    );
+    assert!(from_checkpoint < cold, "developed {from_checkpoint} against {cold} from the initial state");
+
+    let skin = Command::new(BIN).args(["bench", "--neighbour-skin", "0.1", "--cases"]).arg(&ck).output().unwrap();
+    let err = String::from_utf8_lossy(&skin.stderr);
+    assert!(!skin.status.success() && err.contains("--neighbour-skin"), "{err}");
+    let bad = dir.join("bad.sphck");
+    std::fs::write(&bad, b"not a checkpoint").unwrap();
+    let out = Command::new(BIN).args(["bench", "--cases"]).arg(&bad).output().unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(!out.status.success() && err.contains("bad.sphck"), "{err}");
+    std::fs::remove_dir_all(&dir).ok();
+}
