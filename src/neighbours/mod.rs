@@ -312,8 +312,14 @@ pub enum RowOrder {
 
 /// The rows of one chunk of a wave (`NeighbourSearch::build_inner`): the
 /// entries, and with [`NeighbourSearch::build_with_geometry`] their r² and
-/// each row's direct mark.
+/// each row's direct mark. Each on cache lines of its own (128 bytes, two
+/// lines, for the adjacent-line prefetch): the threads of a wave update
+/// their chunks' `Vec` headers row by row, and chunks side by side in
+/// `NeighbourSearch::chunks` shared a line (Taylor–Green 10⁵, 2 threads,
+/// six alternated best-of-5: neighbours 12.2–13.4 → 11.0–13.4 ms per step,
+/// mean 12.8 → 11.9; session 36).
 #[derive(Default)]
+#[repr(align(128))]
 struct ChunkRows {
     /// The rows' entries (and r²) up to `len`; beyond it, stale room that
     /// is only ever grown, so that no row pays for filling it.
