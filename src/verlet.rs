@@ -39,7 +39,7 @@ pub struct VerletList {
     y_ref: Vec<f64>,
     h_ref: Vec<f64>,
     valid: bool,
-    chunks: Vec<Vec<u32>>,
+    chunks: Vec<ChunkBuf>,
     /// Candidate searches done and reused (filter only).
     pub builds: u64,
     pub reuses: u64,
@@ -144,11 +144,12 @@ impl VerletList {
         // A wave of chunks at a time, each wave then appended in chunk order:
         // the chunk buffers hold one wave's rows, not a second copy of the
         // list (112 bytes per particle at 10⁶, as in `NeighbourSearch`).
-        self.chunks.resize_with(WAVE_CHUNKS.min(n.div_ceil(CHUNK_ROWS)), Vec::new);
+        self.chunks.resize_with(WAVE_CHUNKS.min(n.div_ceil(CHUNK_ROWS)), ChunkBuf::default);
         let chunks = &mut self.chunks;
         for (wave, counts) in out.offsets[1..].chunks_mut(WAVE_CHUNKS * CHUNK_ROWS).enumerate() {
             let first = wave * WAVE_CHUNKS * CHUNK_ROWS;
             counts.par_chunks_mut(CHUNK_ROWS).zip(chunks.par_iter_mut()).enumerate().for_each(|(c, (counts, buf))| {
+                let buf = &mut buf.0;
                 buf.clear();
                 for (k, count) in counts.iter_mut().enumerate() {
                     let a = first + c * CHUNK_ROWS + k;
@@ -176,7 +177,7 @@ impl VerletList {
                 }
             });
             for c in &chunks[..counts.len().div_ceil(CHUNK_ROWS)] {
-                out.indices.extend_from_slice(c);
+                out.indices.extend_from_slice(&c.0);
             }
         }
         let mut total = 0u32;
@@ -186,6 +187,13 @@ impl VerletList {
         }
     }
 }
+
+/// The kept rows of one chunk of a wave, on cache lines of its own: its
+/// thread resizes the `Vec` row by row, and the headers of chunks side by
+/// side shared a line (as `NeighbourSearch`'s chunks did).
+#[derive(Default)]
+#[repr(align(128))]
+struct ChunkBuf(Vec<u32>);
 
 /// The candidates `cands` of the row at `xa` that pass [`is_pair_within`],
 /// written to the front of `out` in order; returns their number. A row whose
