@@ -293,3 +293,37 @@ fn run_once(
     let mem = peak_rss() as f64 / np as f64;
     Ok((name, np, Measured { rate, iters, per, mem }))
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A projection's checkpoint benched weakly compressible starts from its
+    /// pressure: each fluid particle's ρ is the equation of state's density
+    /// of its P (as a case's initial pressure is), not the projection's
+    /// record of its divergence error; and the cg method given replaces the
+    /// checkpoint's.
+    #[test]
+    fn a_projections_checkpoint_goes_on_from_its_pressure() {
+        let src = taylor_green(16) + "[pressure]\nsolver = \"jacobi\"\n";
+        let case = crate::case::parse(&src, "tg.toml").unwrap();
+        let mut sim = Simulation::new(case, "tg.toml", &src).unwrap();
+        for _ in 0..3 {
+            let dt = sim.next_dt();
+            sim.step_once(dt).unwrap();
+        }
+        let snap = crate::checkpoint::snapshot(&sim, &crate::checkpoint::RunProgress::default());
+        let source = Source::Checkpoint(Box::new(snap));
+        let wc = simulation(&source, "ck", (SolverKind::Wcsph, None, None)).unwrap();
+        let e = wc.stepper.solver.equation_of_state().expect("wcsph");
+        let p = &wc.particles;
+        assert!(p.p.iter().any(|&v| v != 0.0));
+        for i in 0..p.len() {
+            assert_eq!(p.rho[i], e.density(p.p[i], p.rho0[i]), "particle {i}");
+        }
+        assert_eq!((wc.step, wc.t), (sim.step, sim.t));
+        let cg = simulation(&source, "ck", (SolverKind::Cg, Some(CgMethodSpec::AmgPcg), None)).unwrap();
+        assert_eq!(cg.case.pressure.cg.method, CgMethodSpec::AmgPcg);
+        assert_eq!(cg.stepper.solver.name(), "cg");
+    }
+}

@@ -176,6 +176,20 @@ fn bench_runs_a_checkpoints_state() {
     );
     assert!(from_checkpoint < cold, "developed {from_checkpoint} against {cold} from the initial state");
 
+    // The projection's state runs weakly compressible too (ρ from its P:
+    // `bench.rs`'s unit test).
+    let out = Command::new(BIN)
+        .args(["bench", "--pressure", "wcsph", "--threads", "1", "--steps", "3", "--cases"])
+        .arg(&ck)
+        .arg("--csv")
+        .arg(&csv)
+        .output()
+        .unwrap();
+    assert!(out.status.success(), "bench wcsph failed: {}", String::from_utf8_lossy(&out.stderr));
+    let text = std::fs::read_to_string(&csv).unwrap();
+    let row: Vec<&str> = text.lines().nth(1).unwrap().split(',').collect();
+    assert_eq!((row[0], row[2], row[6]), ("tg24@step40", "wcsph", "0"), "{text}");
+
     let skin = Command::new(BIN).args(["bench", "--neighbour-skin", "0.1", "--cases"]).arg(&ck).output().unwrap();
     let err = String::from_utf8_lossy(&skin.stderr);
     assert!(!skin.status.success() && err.contains("--neighbour-skin"), "{err}");
