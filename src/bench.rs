@@ -210,6 +210,7 @@ fn simulation(
     file: &str,
     (solver, method, skin): (SolverKind, Option<CgMethodSpec>, Option<f64>),
 ) -> anyhow::Result<Simulation> {
+    let mut from_projection = false;
     let mut sim = match source {
         Source::Case(src) => {
             let mut case = crate::case::parse(src, file)?;
@@ -227,17 +228,17 @@ fn simulation(
             if let Some(m) = method {
                 sim.case.pressure.cg.method = m;
             }
-            if solver == SolverKind::Wcsph && sim.stepper.solver.equation_of_state().is_none() {
-                // A projection's state goes on weakly compressible from its
-                // pressure: ρ from P by the equation of state, as at t = 0.
-                sim.set_solver(solver).map_err(anyhow::Error::msg)?;
-                crate::sim::density_of_initial_pressure(sim.stepper.solver.as_ref(), &mut sim.particles);
-                return Ok(sim);
-            }
+            from_projection = sim.stepper.solver.equation_of_state().is_none();
             sim
         }
     };
     sim.set_solver(solver).map_err(anyhow::Error::msg)?;
+    if from_projection {
+        // A projection's state run weakly compressible goes on from its
+        // pressure: ρ from P by the equation of state, as at t = 0 (a no-op
+        // for a projection solver).
+        crate::sim::density_of_initial_pressure(sim.stepper.solver.as_ref(), &mut sim.particles);
+    }
     Ok(sim)
 }
 
